@@ -1,0 +1,48 @@
+#pragma once
+// SPH density with boundary samples:
+//   rho_i = sum_j m W(x_i - x_j) + sum_b rest_density V_b W(x_i - x_b),
+// the first sum including the particle itself (j = i).
+
+#include <vector>
+
+#include "sph/kernel.hpp"
+#include "sph/neighbor_search.hpp"
+#include "sph/particles.hpp"
+
+namespace ipsph {
+
+template <int Dim>
+void compute_density(const Kernel<Dim>& kernel, const Points<Dim>& x, double mass,
+                     const NeighborList& fluid_neighbors, const BoundarySamples<Dim>& boundary,
+                     const NeighborList* boundary_neighbors, double rest_density,
+                     std::vector<double>& density) {
+  const int n = static_cast<int>(x.cols());
+  density.resize(n);
+  const double self = mass * kernel.radial(0.0).value;
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    double rho = self;
+    fluid_neighbors.for_each(i, [&](int j) { rho += mass * kernel.value(x.col(i) - x.col(j)); });
+    if (boundary_neighbors) {
+      boundary_neighbors->for_each(i, [&](int b) {
+        rho += rest_density * boundary.volume[b] * kernel.value(x.col(i) - boundary.position.col(b));
+      });
+    }
+    density[i] = rho;
+  }
+}
+
+/// Compression rho / rho0 - 1 clamped at 0 (max and mean over the particles).
+inline void density_error(const std::vector<double>& density, double rest_density, double& max,
+                          double& mean) {
+  max = 0;
+  mean = 0;
+  for (double rho : density) {
+    const double e = std::max(0.0, rho / rest_density - 1.0);
+    max = std::max(max, e);
+    mean += e;
+  }
+  if (!density.empty()) mean /= static_cast<double>(density.size());
+}
+
+}  // namespace ipsph

@@ -1,0 +1,218 @@
+#pragma once
+// Uniform cell grid neighbour search (cell size = search radius), parallel with OpenMP.
+//
+// The grid is built over one point set (the "sources"); queries come from any point set.
+// Results are compressed rows (CSR) with neighbours of every query point sorted by index,
+// so they are identical to a brute-force search and independent of the thread count.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <vector>
+
+#include "sph/types.hpp"
+
+namespace ipsph {
+
+/// Compressed neighbour lists: the neighbours of query point i are
+/// index[offset[i] .. offset[i+1]).
+struct NeighborList {
+  std::vector<int> offset{0};
+  std::vector<int> index;
+
+  int size() const { return static_cast<int>(offset.size()) - 1; }
+  int count(int i) const { return offset[i + 1] - offset[i]; }
+  template <class F>
+  void for_each(int i, F&& f) const {
+    for (int k = offset[i]; k < offset[i + 1]; ++k) f(index[k]);
+  }
+};
+
+template <int Dim>
+class CellGrid {
+ public:
+  /// Builds the grid over the columns of `sources` with cell size `radius`.
+  void build(const Points<Dim>& sources, double radius) {
+    if (!(radius > 0)) throw std::invalid_argument("CellGrid: radius must be positive");
+    radius_ = radius;
+    sources_ = &sources;
+    const int n = static_cast<int>(sources.cols());
+    cell_of_.assign(n, 0);
+    order_.resize(n);
+    if (n == 0) {
+      cell_start_.assign(2, 0);
+      dense_ = true;
+      cells_ = Eigen::Matrix<int64_t, Dim, 1>::Ones();
+      origin_.setZero();
+      return;
+    }
+    if (!sources.allFinite()) throw std::runtime_error("CellGrid: non-finite particle position");
+    origin_ = sources.rowwise().minCoeff();
+    const Vec<Dim> extent = sources.rowwise().maxCoeff() - origin_;
+    double total = 1;
+    for (int d = 0; d < Dim; ++d) {
+      cells_[d] = static_cast<int64_t>(std::floor(extent[d] / radius)) + 1;
+      total *= static_cast<double>(cells_[d]);
+    }
+    if (total > 9.0e18) throw std::runtime_error("CellGrid: particle cloud too large for the grid");
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) cell_of_[i] = key(coords(sources.col(i)));
+    // Dense counting sort when the grid is small against the point count, else a sorted index.
+    dense_ = total <= std::max(8.0 * n, 1.0e6);
+    if (dense_) {
+      const int64_t ncell = static_cast<int64_t>(total);
+      cell_start_.assign(ncell + 1, 0);
+      for (int i = 0; i < n; ++i) ++cell_start_[cell_of_[i] + 1];
+      for (int64_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
+      std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
+      for (int i = 0; i < n; ++i) order_[fill[cell_of_[i]]++] = i;
+    } else {
+      for (int i = 0; i < n; ++i) order_[i] = i;
+      std::stable_sort(order_.begin(), order_.end(),
+                       [&](int a, int b) { return cell_of_[a] < cell_of_[b]; });
+      sorted_keys_.resize(n);
+      for (int i = 0; i < n; ++i) sorted_keys_[i] = cell_of_[order_[i]];
+    }
+  }
+
+  double radius() const { return radius_; }
+
+  /// Calls f(j) for every source j with |p - x_j| < radius (strict), in no particular order.
+  template <class F>
+  void for_each_near(const Vec<Dim>& p, F&& f) const {
+    if (sources_ == nullptr || sources_->cols() == 0) return;
+    const double r2 = radius_ * radius_;
+    Eigen::Matrix<int64_t, Dim, 1> c;
+    for (int d = 0; d < Dim; ++d)
+      c[d] = static_cast<int64_t>(std::floor((p[d] - origin_[d]) / radius_));
+    Eigen::Matrix<int64_t, Dim, 1> lo, hi;
+    for (int d = 0; d < Dim; ++d) {
+      lo[d] = std::max<int64_t>(c[d] - 1, 0);
+      hi[d] = std::min<int64_t>(c[d] + 1, cells_[d] - 1);
+      if (lo[d] > hi[d]) return;
+    }
+    Eigen::Matrix<int64_t, Dim, 1> q = lo;
+    while (true) {
+      const int64_t k = key(q);
+      int begin, end;
+      range(k, begin, end);
+      for (int t = begin; t < end; ++t) {
+        const int j = order_[t];
+        if ((sources_->col(j) - p).squaredNorm() < r2) f(j);
+      }
+      int d = 0;
+      for (; d < Dim; ++d) {
+        if (++q[d] <= hi[d]) break;
+        q[d] = lo[d];
+      }
+      if (d == Dim) break;
+    }
+  }
+
+  /// Neighbour lists of every column of `queries` among the sources (sorted by index).
+  /// With exclude_self, query i skips source i (use when queries and sources are one set).
+  NeighborList query(const Points<Dim>& queries, bool exclude_self) const {
+    const int n = static_cast<int>(queries.cols());
+    NeighborList list;
+    list.offset.assign(n + 1, 0);
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      int count = 0;
+      for_each_near(queries.col(i), [&](int j) { count += !(exclude_self && j == i); });
+      list.offset[i + 1] = count;
+    }
+    for (int i = 0; i < n; ++i) list.offset[i + 1] += list.offset[i];
+    list.index.resize(list.offset[n]);
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      int k = list.offset[i];
+      for_each_near(queries.col(i), [&](int j) {
+        if (!(exclude_self && j == i)) list.index[k++] = j;
+      });
+      std::sort(list.index.begin() + list.offset[i], list.index.begin() + list.offset[i + 1]);
+    }
+    return list;
+  }
+
+ private:
+  Eigen::Matrix<int64_t, Dim, 1> coords(const Vec<Dim>& p) const {
+    Eigen::Matrix<int64_t, Dim, 1> c;
+    for (int d = 0; d < Dim; ++d) {
+      c[d] = static_cast<int64_t>(std::floor((p[d] - origin_[d]) / radius_));
+      c[d] = std::clamp<int64_t>(c[d], 0, cells_[d] - 1);
+    }
+    return c;
+  }
+  int64_t key(const Eigen::Matrix<int64_t, Dim, 1>& c) const {
+    int64_t k = c[Dim - 1];
+    for (int d = Dim - 2; d >= 0; --d) k = k * cells_[d] + c[d];
+    return k;
+  }
+  void range(int64_t k, int& begin, int& end) const {
+    if (dense_) {
+      begin = cell_start_[k];
+      end = cell_start_[k + 1];
+    } else {
+      auto lo = std::lower_bound(sorted_keys_.begin(), sorted_keys_.end(), k);
+      auto hi = std::upper_bound(lo, sorted_keys_.end(), k);
+      begin = static_cast<int>(lo - sorted_keys_.begin());
+      end = static_cast<int>(hi - sorted_keys_.begin());
+    }
+  }
+
+  double radius_ = 1;
+  const Points<Dim>* sources_ = nullptr;
+  Vec<Dim> origin_ = Vec<Dim>::Zero();
+  Eigen::Matrix<int64_t, Dim, 1> cells_;
+  bool dense_ = true;
+  std::vector<int64_t> cell_of_;
+  std::vector<int> order_;
+  std::vector<int> cell_start_;
+  std::vector<int64_t> sorted_keys_;
+};
+
+/// Brute-force reference (O(N M)); used by tests and as a definition.
+template <int Dim>
+NeighborList brute_force_neighbors(const Points<Dim>& queries, const Points<Dim>& sources,
+                                   double radius, bool exclude_self) {
+  NeighborList list;
+  const double r2 = radius * radius;
+  for (int i = 0; i < queries.cols(); ++i) {
+    for (int j = 0; j < sources.cols(); ++j) {
+      if (exclude_self && i == j) continue;
+      if ((queries.col(i) - sources.col(j)).squaredNorm() < r2) list.index.push_back(j);
+    }
+    list.offset.push_back(static_cast<int>(list.index.size()));
+  }
+  return list;
+}
+
+/// Permutation that orders points along a Morton (Z-order) curve of cells of size `cell`:
+/// result[k] is the old index of the point that goes to position k.
+template <int Dim>
+std::vector<int> morton_order(const Points<Dim>& points, double cell) {
+  const int n = static_cast<int>(points.cols());
+  std::vector<int> perm(n);
+  for (int i = 0; i < n; ++i) perm[i] = i;
+  if (n == 0) return perm;
+  const Vec<Dim> origin = points.rowwise().minCoeff();
+  const int bits = 63 / Dim;
+  std::vector<uint64_t> code(n, 0);
+  for (int i = 0; i < n; ++i) {
+    uint64_t c = 0;
+    uint64_t coord[3] = {0, 0, 0};
+    for (int d = 0; d < Dim; ++d) {
+      double v = std::floor((points(d, i) - origin[d]) / cell);
+      v = std::clamp(v, 0.0, static_cast<double>((uint64_t{1} << bits) - 1));
+      coord[d] = static_cast<uint64_t>(v);
+    }
+    for (int b = bits - 1; b >= 0; --b)
+      for (int d = Dim - 1; d >= 0; --d) c = (c << 1) | ((coord[d] >> b) & 1u);
+    code[i] = c;
+  }
+  std::stable_sort(perm.begin(), perm.end(), [&](int a, int b) { return code[a] < code[b]; });
+  return perm;
+}
+
+}  // namespace ipsph

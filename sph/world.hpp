@@ -1,0 +1,40 @@
+#pragma once
+// Everything a solver sees of a scene: particles, boundary samples, colliders, kernel,
+// material and gravity. Built by scenes/ from a scene file; solvers take it explicitly.
+
+#include <optional>
+#include <vector>
+
+#include "sph/colliders.hpp"
+#include "sph/kernel.hpp"
+#include "sph/particles.hpp"
+
+namespace ipsph {
+
+struct WcsphSettings {
+  double cfl = 0.4;                    // h <= cfl * r_s / (c + |v|max)
+  double sound_speed = 0;              // m/s; 0: c = sqrt(bulk_modulus / rest_density)
+  double artificial_viscosity = 0.05;  // Monaghan alpha
+  double xsph = 0.0;                   // XSPH epsilon
+  double max_density_error = 0.5;      // a run above this compression stops as failed
+  double max_dt = 0;                   // optional cap on the step (0: the output interval)
+};
+
+template <int Dim>
+struct World {
+  Kernel<Dim> kernel{KernelType::cubic_spline, 1.0};
+  double spacing = 0;           // s
+  double rest_density = 1000;   // rho0
+  double bulk_modulus = 2.2e9;  // kappa
+  double viscosity = 0;         // kinematic, m^2/s
+  Vec<Dim> gravity = Vec<Dim>::Zero();
+  bool has_gravity() const { return gravity.squaredNorm() > 0; }
+
+  FluidParticles<Dim> fluid;
+  BoundarySamples<Dim> boundary;       // empty without colliders
+  std::vector<Collider<Dim>> colliders;
+
+  double support_radius() const { return kernel.support_radius(); }
+};
+
+}  // namespace ipsph
