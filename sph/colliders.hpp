@@ -93,7 +93,7 @@ struct Collider {
       return c / (-b + std::sqrt(disc));
     }
     for (int f = 0; f < face_count(); ++f) {
-      Vec<Dim> grad;
+      Vec<Dim> grad = Vec<Dim>::Zero();
       const double d = distance(f, p, t, &grad);
       const double rate = grad.dot(dp);
       if (rate < 0) alpha = std::min(alpha, d / -rate);

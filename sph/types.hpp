@@ -1,7 +1,7 @@
 #pragma once
 // Common types for particle data, written once for 2D and 3D (template parameter Dim).
 
-#include <Eigen/Core>
+#include <Eigen/Dense>
 #include <cstdint>
 #include <vector>
 

@@ -1,0 +1,106 @@
+#pragma once
+// The validation figures of a scene (summary.json "metrics"), chosen by scene.validation.type:
+// martin_moyce (dam break), elliptical_drop, hydrostatic. Definitions: docs/scenes.md.
+
+#include <cmath>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "app/metrics.hpp"
+#include "app/output.hpp"
+#include "scenes/scene.hpp"
+#include "sph/world.hpp"
+
+namespace ipsph {
+
+template <int Dim>
+class SceneMetrics {
+ public:
+  SceneMetrics(const Scene& scene, const World<Dim>& world) : type_(scene.validation.type) {
+    spacing_ = world.spacing;
+    support_radius_ = world.support_radius();
+    gravity_ = world.gravity.norm();
+    for (const Collider<Dim>& c : world.colliders) {
+      if (c.type == ColliderType::box_container) {
+        tank_ = c;
+        has_tank_ = true;
+        break;
+      }
+    }
+    if (type_ == "martin_moyce") {
+      if (!has_tank_) throw std::invalid_argument(scene.file + ": validation martin_moyce needs a box collider");
+      const std::string file = scene.validation.data_file.empty() ? "martin_moyce_1952_n2_2.csv"
+                                                                  : scene.validation.data_file;
+      dam_ = std::make_unique<MartinMoyceMetric>(
+          scene.validation.column_width, scene.validation.column_height, gravity_,
+          tank_.max[0] - tank_.min[0], load_martin_moyce(find_reference_data(file)));
+    } else if (type_ == "elliptical_drop") {
+      const std::string file = scene.validation.data_file.empty() ? "elliptical_drop_monaghan1994.csv"
+                                                                  : scene.validation.data_file;
+      drop_ = std::make_unique<EllipticalDropMetric>(load_elliptical_drop(find_reference_data(file)));
+    } else if (type_ == "hydrostatic") {
+      if (!has_tank_) throw std::invalid_argument(scene.file + ": validation hydrostatic needs a box collider");
+    }
+  }
+
+  /// Called at every output frame (t = 0 included) with the fields of the current state.
+  void record(double t, const World<Dim>& world, const std::vector<double>&,
+              const std::vector<double>& pressure) {
+    const Points<Dim>& x = world.fluid.position;
+    if (!x.allFinite()) return;
+    if (dam_) {
+      dam_->record(t, dam_break_front<Dim>(x, support_radius_, spacing_, tank_.min[0]),
+                   dam_break_height<Dim>(x, support_radius_, spacing_, tank_.min[0], tank_.min[1]));
+    }
+    if (drop_) {
+      const auto axes = semi_axes_from_moments<Dim>(x);
+      drop_->record(t, axes.first, axes.second);
+    }
+    if (type_ == "hydrostatic") {
+      double extent = tank_.max[0] - tank_.min[0];
+      if (Dim == 3) extent *= tank_.max[2] - tank_.min[2];
+      height_ = fluid_height_from_volume(world.fluid.size(), world.fluid.rest_volume, extent);
+      pressure_error_ = hydrostatic_pressure_rms_error<Dim>(x, pressure, world.rest_density,
+                                                            gravity_, height_, tank_.min[1]);
+      residual_speed_ = world.fluid.velocity.cols() ? world.fluid.velocity.colwise().norm().maxCoeff() : 0;
+    }
+  }
+
+  /// The metrics object of summary.json (the last recorded frame is the end state).
+  nlohmann::json finish(double, const World<Dim>&) const {
+    nlohmann::json m = nlohmann::json::object();
+    if (dam_) {
+      double shift = 0;
+      int used = 0;
+      const double shifted = dam_->front_rms_error_shifted(&shift, &used);
+      m["front_rms_error"] = finite_or_null(dam_->front_rms_error());
+      m["height_rms_error"] = finite_or_null(dam_->height_rms_error());
+      m["front_points"] = dam_->front_points_used();
+      m["height_points"] = dam_->height_points_used();
+      m["front_rms_error_shifted"] = finite_or_null(shifted);
+      m["front_best_shift_T"] = finite_or_null(shift);
+    }
+    if (drop_) {
+      m["semi_axis_error"] = finite_or_null(drop_->semi_axis_error());
+      m["semi_axis_points"] = drop_->points_used();
+    }
+    if (type_ == "hydrostatic") {
+      m["pressure_rms_error"] = finite_or_null(pressure_error_);
+      m["fluid_height"] = height_;
+      m["residual_max_speed"] = finite_or_null(residual_speed_);
+    }
+    return m;
+  }
+
+ private:
+  std::string type_;
+  double spacing_ = 0, support_radius_ = 0, gravity_ = 0;
+  bool has_tank_ = false;
+  Collider<Dim> tank_;
+  std::unique_ptr<MartinMoyceMetric> dam_;
+  std::unique_ptr<EllipticalDropMetric> drop_;
+  double height_ = 0, pressure_error_ = std::nan(""), residual_speed_ = 0;
+};
+
+}  // namespace ipsph

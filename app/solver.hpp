@@ -1,0 +1,46 @@
+#pragma once
+// What the run loop needs of a time stepper: the step it wants, one step, the fields to write
+// and its own columns and summary figures. WCSPH and the IP solver both implement it.
+
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "scenes/scene.hpp"
+#include "sph/world.hpp"
+
+namespace ipsph {
+
+struct StepResult {
+  bool finite = true;
+  bool failed = false;            // the solver gave up (the message says why)
+  std::string message;
+  double max_density_error = 0;   // compression rho/rho0 - 1 clamped at 0
+  double mean_density_error = 0;
+  double max_speed = 0;
+  int penetrations = 0;
+  std::vector<double> extra;      // one value per extra_columns() entry
+};
+
+template <int Dim>
+class Solver {
+ public:
+  virtual ~Solver() = default;
+  virtual std::string name() const = 0;
+  /// The step this solver takes from time t (before clamping to output times).
+  virtual double preferred_dt(double t) = 0;
+  virtual StepResult step(double t, double dt) = 0;
+  /// Density and pressure of the current state, for frames and metrics.
+  virtual void fields(std::vector<double>& density, std::vector<double>& pressure) = 0;
+  virtual std::vector<std::string> extra_columns() const { return {}; }
+  /// Solver-specific figures added to summary.json.
+  virtual void add_summary(nlohmann::json& /*summary*/) const {}
+};
+
+/// Creates a solver by name ("wcsph" or "ip"); dt_override > 0 fixes the step.
+template <int Dim>
+std::unique_ptr<Solver<Dim>> make_solver(const std::string& name, World<Dim>& world,
+                                         const Scene& scene, double dt_override);
+
+}  // namespace ipsph

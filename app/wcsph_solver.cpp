@@ -1,0 +1,73 @@
+// Adapter of the WCSPH time step (sph/wcsph.hpp) to the run loop.
+#include <stdexcept>
+
+#include "app/solver.hpp"
+#include "sph/wcsph.hpp"
+
+namespace ipsph {
+
+template <int Dim>
+class WcsphSolver : public Solver<Dim> {
+ public:
+  WcsphSolver(World<Dim>& world, const WcsphSettings& settings, double fixed_dt)
+      : world_(world), stepper_(world, settings), settings_(settings), fixed_dt_(fixed_dt) {}
+
+  std::string name() const override { return "wcsph"; }
+  double preferred_dt(double) override { return fixed_dt_ > 0 ? fixed_dt_ : stepper_.stable_dt(); }
+
+  StepResult step(double t, double dt) override {
+    const WcsphStepStats s = stepper_.step(t, dt);
+    StepResult r;
+    r.finite = s.finite;
+    r.max_density_error = s.max_density_error;
+    r.mean_density_error = s.mean_density_error;
+    r.max_speed = s.max_speed;
+    r.penetrations = s.penetrations;
+    r.extra = {dt > 0 ? s.max_speed * dt / world_.support_radius() : 0.0};
+    if (!s.finite) {
+      r.failed = true;
+      r.message = "non-finite particle state";
+    } else if (s.max_density_error > settings_.max_density_error) {
+      r.failed = true;
+      r.message = "density error " + std::to_string(s.max_density_error) +
+                  " exceeds solvers.wcsph.max_density_error = " +
+                  std::to_string(settings_.max_density_error);
+    }
+    return r;
+  }
+
+  void fields(std::vector<double>& density, std::vector<double>& pressure) override {
+    stepper_.evaluate(density, pressure);
+  }
+  std::vector<std::string> extra_columns() const override { return {"cfl"}; }
+  void add_summary(nlohmann::json& summary) const override {
+    summary["wcsph"] = {{"sound_speed", stepper_.sound_speed()},
+                        {"tait_stiffness", stepper_.tait_stiffness()},
+                        {"cfl_factor", settings_.cfl},
+                        {"fixed_dt", fixed_dt_},
+                        {"artificial_viscosity", settings_.artificial_viscosity},
+                        {"xsph", settings_.xsph}};
+  }
+
+ private:
+  World<Dim>& world_;
+  TimeStepWcsph<Dim> stepper_;
+  WcsphSettings settings_;
+  double fixed_dt_;
+};
+
+template <int Dim>
+std::unique_ptr<Solver<Dim>> make_ip_solver(World<Dim>& world, const Scene& scene, double dt);
+
+template <int Dim>
+std::unique_ptr<Solver<Dim>> make_solver(const std::string& name, World<Dim>& world,
+                                         const Scene& scene, double dt_override) {
+  if (name == "wcsph") return std::make_unique<WcsphSolver<Dim>>(world, scene.wcsph, dt_override);
+  if (name == "ip") return make_ip_solver<Dim>(world, scene, dt_override);
+  throw std::invalid_argument("unknown solver '" + name + "' (expected wcsph or ip)");
+}
+
+template std::unique_ptr<Solver<2>> make_solver(const std::string&, World<2>&, const Scene&, double);
+template std::unique_ptr<Solver<3>> make_solver(const std::string&, World<3>&, const Scene&, double);
+
+}  // namespace ipsph

@@ -1,0 +1,51 @@
+#pragma once
+// Bulk (incompressibility) energy, DESIGN §1:
+//   Psi = sum_i V0 (kappa / 2) e_i^2,   e_i = J_i - 1 (or min(J_i - 1, 0), compression only),
+//   J_i = rho0 / rho_i with the SPH density of sph/density.hpp (boundary samples included).
+// Derivatives, with dJ_i = -(rho0 / rho_i^2) d rho_i:
+//   grad Psi_i = V0 kappa e_i dJ_i,
+//   hess Psi_i = V0 kappa [(chi_i + 2 e_i / J_i) dJ_i dJ_i^T - e_i (rho0 / rho_i^2) d2 rho_i],
+// chi_i = 1 where e_i is active. d2 rho_i is a sum of pair blocks [A -A; -A A] with
+// A = m hess W(x_i - x_j) (and A = rho0 V_b hess W for a boundary sample, on (i, i) only).
+// Projection (HessianMode::projected): the rank-one coefficient clamped at >= 0 and each pair
+// block projected in closed form (eigenvalues W'' along r_hat and W'/r across it).
+// Gauss-Newton: V0 kappa dJ_i dJ_i^T only. Both keep the rank-one term for particles just
+// outside the active set (J_i < 1 + margin), so Newton does not chatter on the active set.
+
+#include "energy/energy_term.hpp"
+
+namespace ipsph {
+
+struct BulkSettings {
+  double bulk_modulus = 2.2e9;   // kappa, Pa
+  bool compression_only = true;  // e = min(J - 1, 0)
+  double active_margin = 0.01;   // rank-one term also for J < 1 + margin
+};
+
+template <int Dim>
+class BulkEnergy : public EnergyTerm<Dim> {
+ public:
+  explicit BulkEnergy(const BulkSettings& settings) : settings_(settings) {}
+  std::string name() const override { return "bulk"; }
+  const BulkSettings& settings() const { return settings_; }
+
+  double value(const ParticleState<Dim>& state) const override;
+  void add_gradient(const ParticleState<Dim>& state, Eigen::VectorXd& gradient) const override;
+  void add_hessian(const ParticleState<Dim>& state, double weight, HessianMode mode,
+                   HessianParts<Dim>& parts) const override;
+
+  /// e_i for a density.
+  double strain(double density, double rest_density) const {
+    const double e = rest_density / density - 1.0;
+    return settings_.compression_only ? std::min(e, 0.0) : e;
+  }
+  /// Pressure kappa (1 - J) of the energy (0 where the clamp is off).
+  double pressure(double density, double rest_density) const {
+    return -settings_.bulk_modulus * strain(density, rest_density);
+  }
+
+ private:
+  BulkSettings settings_;
+};
+
+}  // namespace ipsph

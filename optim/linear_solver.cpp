@@ -1,0 +1,141 @@
+#include "optim/linear_solver.hpp"
+
+#include <Eigen/Dense>
+#include <chrono>
+#include <stdexcept>
+
+namespace ipsph {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+Eigen::SparseMatrix<double> block_diagonal(const Eigen::MatrixXd& blocks, int block_size) {
+  const int n = static_cast<int>(blocks.cols());
+  Eigen::SparseMatrix<double> B(n, n);
+  B.reserve(Eigen::VectorXi::Constant(n, block_size));
+  for (int c = 0; c < n; ++c) {
+    const int base = (c / block_size) * block_size;
+    for (int r = 0; r < block_size; ++r) B.insert(base + r, c) = blocks(r, c);
+  }
+  B.makeCompressed();
+  return B;
+}
+
+/// Inverse of every diagonal block, as a sparse block-diagonal matrix.
+Eigen::SparseMatrix<double> block_diagonal_inverse(const Eigen::MatrixXd& blocks, int block_size) {
+  Eigen::MatrixXd inverse(block_size, blocks.cols());
+  for (int b = 0; b < blocks.cols() / block_size; ++b) {
+    const Eigen::MatrixXd block = blocks.middleCols(b * block_size, block_size);
+    inverse.middleCols(b * block_size, block_size) = block.inverse();
+  }
+  return block_diagonal(inverse, block_size);
+}
+
+}  // namespace
+
+bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings) {
+  const int n = static_cast<int>(A.rows());
+  const bool same = analysed_ && static_cast<int>(outer_.size()) == n + 1 &&
+                    static_cast<long>(inner_.size()) == A.nonZeros() &&
+                    std::equal(outer_.begin(), outer_.end(), A.outerIndexPtr()) &&
+                    std::equal(inner_.begin(), inner_.end(), A.innerIndexPtr());
+  if (!same) {
+    llt_.analyzePattern(A);
+    outer_.assign(A.outerIndexPtr(), A.outerIndexPtr() + n + 1);
+    inner_.assign(A.innerIndexPtr(), A.innerIndexPtr() + A.nonZeros());
+    analysed_ = true;
+    ++timings.analyses;
+  }
+  llt_.factorize(A);
+  ++timings.factorizations;
+  timings.last_size = n;
+  timings.last_nonzeros = (A.nonZeros() + n) / 2;
+  return llt_.info() == Eigen::Success;
+}
+
+Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& h) {
+  Eigen::SparseMatrix<double> H = block_diagonal(h.blocks, h.block_size);
+  if (h.rows.rows() > 0) {
+    const Eigen::SparseMatrix<double> R = h.rows;  // column-major copy
+    const Eigen::SparseMatrix<double> WR = h.weights.asDiagonal() * R;
+    H += Eigen::SparseMatrix<double>(R.transpose()) * WR;
+  }
+  if (h.has_extra()) H += h.extra;
+  H.makeCompressed();
+  return H;
+}
+
+Eigen::VectorXd FullCholeskyStep::solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
+                                        Eigen::VectorXd* multipliers, LinearSolveTimings& timings) {
+  auto start = Clock::now();
+  const Eigen::SparseMatrix<double> H = assemble_hessian(h);
+  if (!cholesky_.factorize(H, timings))
+    throw std::runtime_error("CHOLMOD: the Hessian is not positive definite");
+  timings.factorization_s += seconds_since(start);
+  start = Clock::now();
+  Eigen::VectorXd p = cholesky_.solve(rhs);
+  if (multipliers) {
+    // lambda = W R p: the same multipliers the Schur path produces.
+    *multipliers = h.rows.rows() > 0 ? Eigen::VectorXd(h.weights.cwiseProduct(h.rows * p))
+                                     : Eigen::VectorXd();
+  }
+  timings.solve_s += seconds_since(start);
+  return p;
+}
+
+Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
+                                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) {
+  if (h.has_extra())
+    throw std::invalid_argument("the Schur step needs H = B + R^T W R (no extra part): use the full solve");
+  auto start = Clock::now();
+  const Eigen::SparseMatrix<double> B_inverse = block_diagonal_inverse(h.blocks, h.block_size);
+  // Active rows: those with a positive weight.
+  std::vector<int> active;
+  for (int r = 0; r < h.weights.size(); ++r)
+    if (h.weights[r] > 0) active.push_back(r);
+  const int m = static_cast<int>(active.size());
+  if (multipliers) multipliers->setZero(h.weights.size());
+  if (m == 0) {
+    timings.factorization_s += seconds_since(start);
+    return B_inverse * rhs;
+  }
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Ra(m, h.size());
+  {
+    long nnz = 0;
+    for (int r : active) nnz += h.rows.outerIndexPtr()[r + 1] - h.rows.outerIndexPtr()[r];
+    Ra.reserve(nnz);
+    for (int k = 0; k < m; ++k) {
+      Ra.startVec(k);
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(h.rows, active[k]); it; ++it)
+        Ra.insertBack(k, it.col()) = it.value();
+    }
+    Ra.finalize();
+  }
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> RB = Ra * B_inverse;
+  Eigen::SparseMatrix<double> S = Eigen::SparseMatrix<double>(RB * Eigen::SparseMatrix<double>(Ra.transpose()));
+  for (int k = 0; k < m; ++k) S.coeffRef(k, k) += 1.0 / h.weights[active[k]];
+  S.makeCompressed();
+  if (!cholesky_.factorize(S, timings))
+    throw std::runtime_error("CHOLMOD: the Schur complement is not positive definite");
+  timings.factorization_s += seconds_since(start);
+
+  start = Clock::now();
+  const Eigen::VectorXd lambda = cholesky_.solve(RB * rhs);
+  Eigen::VectorXd p = B_inverse * (rhs - Eigen::SparseMatrix<double>(Ra.transpose()) * lambda);
+  if (multipliers)
+    for (int k = 0; k < m; ++k) (*multipliers)[active[k]] = lambda[k];
+  timings.solve_s += seconds_since(start);
+  return p;
+}
+
+std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name) {
+  if (name == "full") return std::make_unique<FullCholeskyStep>();
+  if (name == "schur") return std::make_unique<SchurCholeskyStep>();
+  throw std::invalid_argument("unknown linear solve '" + name + "' (expected full or schur)");
+}
+
+}  // namespace ipsph

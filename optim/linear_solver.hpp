@@ -1,0 +1,79 @@
+#pragma once
+// Solving H p = -g for a StructuredHessian, behind one small interface so that another
+// solver (an iterative one, or a distributed one) can take its place.
+//
+//  - FullCholeskyStep assembles H = B + R^T W R + extra and factorizes it with CHOLMOD
+//    (supernodal LL^T), reusing the symbolic analysis while the pattern does not change.
+//  - SchurCholeskyStep uses the Woodbury identity (DESIGN §2b): with the active rows a,
+//      S = W_a^{-1} + R_a B^{-1} R_a^T,  S lambda = R_a B^{-1} (-g),  p = B^{-1} (-g - R_a^T lambda),
+//    one unknown per active row; S is factorized with CHOLMOD. Requires extra = 0.
+
+#include <Eigen/CholmodSupport>
+#include <Eigen/Sparse>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "optim/problem.hpp"
+
+namespace ipsph {
+
+struct LinearSolveTimings {
+  double factorization_s = 0;  // forming the matrix (H or S) and factorizing it
+  double solve_s = 0;          // right-hand sides, triangular solves, back-substitution
+  int analyses = 0;            // symbolic analyses (pattern changes)
+  int factorizations = 0;
+  long last_nonzeros = 0;      // nonzeros of the last factorized matrix (one triangle + diag)
+  int last_size = 0;
+};
+
+/// CHOLMOD supernodal Cholesky of a sparse SPD matrix with symbolic-analysis reuse.
+class SparseCholesky {
+ public:
+  /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD.
+  bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings);
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const { return llt_.solve(b); }
+
+ private:
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower> llt_;
+  std::vector<int> outer_, inner_;
+  bool analysed_ = false;
+};
+
+class NewtonStepSolver {
+ public:
+  virtual ~NewtonStepSolver() = default;
+  virtual std::string name() const = 0;
+  /// Solves H p = rhs. Where the method has them, writes the multipliers of the rows of R
+  /// (lambda = W R p, one per row; 0 for rows with zero weight) into `multipliers`.
+  /// Throws std::runtime_error if the factorization fails.
+  virtual Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
+                                Eigen::VectorXd* multipliers, LinearSolveTimings& timings) = 0;
+};
+
+class FullCholeskyStep : public NewtonStepSolver {
+ public:
+  std::string name() const override { return "full"; }
+  Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
+                        Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+
+ private:
+  SparseCholesky cholesky_;
+};
+
+class SchurCholeskyStep : public NewtonStepSolver {
+ public:
+  std::string name() const override { return "schur"; }
+  Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
+                        Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+
+ private:
+  SparseCholesky cholesky_;
+};
+
+/// Assembles H = B + R^T W R + extra as a sparse matrix (both triangles).
+Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& hessian);
+
+std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name);
+
+}  // namespace ipsph

@@ -1,0 +1,75 @@
+#include "optim/projected_newton.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+namespace ipsph {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+}  // namespace
+
+NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
+  NewtonReport report;
+  double energy = problem.value(x);
+  if (!std::isfinite(energy)) throw std::invalid_argument("Newton: the start point is infeasible");
+  if (settings_.record_energies) report.energies.push_back(energy);
+  Eigen::VectorXd gradient;
+  StructuredHessian hessian;
+  while (true) {
+    if (report.iterations >= settings_.max_iterations) {
+      report.hit_cap = true;
+      break;
+    }
+    auto start = Clock::now();
+    problem.gradient(x, gradient);
+    problem.hessian(x, hessian);
+    report.hessian_s += seconds_since(start);
+    const Eigen::VectorXd p = linear_->solve(hessian, -gradient, &report.multipliers, report.linear);
+    ++report.iterations;
+    report.final_step_norm = p.lpNorm<Eigen::Infinity>();
+    if (!p.allFinite()) throw std::runtime_error("Newton: non-finite search direction");
+    const bool small = report.final_step_norm < settings_.step_tolerance;
+    const bool stop = small && problem.accept_stop(x, p);
+
+    // Feasibility-filtered backtracking: accept only a strict decrease of E.
+    start = Clock::now();
+    double alpha = std::min(1.0, settings_.feasible_fraction * problem.max_step(x, p));
+    bool accepted = false;
+    Eigen::VectorXd trial;
+    double trial_energy = energy;
+    for (int k = 0; k <= settings_.max_backtracks; ++k) {
+      trial = x + alpha * p;
+      trial_energy = problem.value(trial);
+      if (trial_energy < energy) {
+        accepted = true;
+        break;
+      }
+      alpha *= 0.5;
+      ++report.backtracks;
+    }
+    report.line_search_s += seconds_since(start);
+    if (!accepted) {
+      // No decrease along a descent direction: E is at its minimum to round-off here.
+      ++report.line_search_failures;
+      report.converged = small;
+      break;
+    }
+    if (!(trial_energy < energy)) ++report.energy_increase_events;
+    x.swap(trial);
+    energy = trial_energy;
+    if (settings_.record_energies) report.energies.push_back(energy);
+    if (stop) {
+      report.converged = true;
+      break;
+    }
+  }
+  report.final_energy = energy;
+  return report;
+}
+
+}  // namespace ipsph

@@ -1,0 +1,65 @@
+#pragma once
+// Weakly compressible SPH (the baseline, DESIGN §3).
+//
+// Tait equation of state p = B ((rho/rho0)^gamma - 1), gamma = 7, clamped at p >= 0
+// (Monaghan 1994; Becker & Teschner 2007), with B = rho0 c^2 / gamma: c from the bulk modulus
+// (c^2 = kappa / rho0, so B = kappa / gamma) or an artificial sound speed. Symmetric pressure
+// force, Monaghan (1992) artificial viscosity, optional XSPH (Monaghan 1989) and laminar
+// viscosity (Morris et al. 1997), symplectic Euler, CFL step h <= lambda r_s / (c + |v|max).
+// Boundary samples feel the particle's own pressure (pressure mirroring, Akinci et al. 2012).
+
+#include <string>
+#include <vector>
+
+#include "sph/density.hpp"
+#include "sph/neighbor_search.hpp"
+#include "sph/world.hpp"
+
+namespace ipsph {
+
+struct WcsphStepStats {
+  double max_density_error = 0;   // of the state the step started from
+  double mean_density_error = 0;
+  double max_speed = 0;           // after the step
+  int penetrations = 0;           // particles outside a collider after the step
+  bool finite = true;
+};
+
+template <int Dim>
+class TimeStepWcsph {
+ public:
+  static constexpr double gamma = 7.0;
+
+  TimeStepWcsph(World<Dim>& world, const WcsphSettings& settings);
+
+  double sound_speed() const { return sound_speed_; }
+  double tait_stiffness() const { return tait_stiffness_; }  // B, Pa
+
+  /// The CFL step for the current velocities (the force criterion 0.25 sqrt(r_s/2 / |a|max)
+  /// from the last step also applies, Monaghan 1992).
+  double stable_dt() const;
+
+  /// Advances the world by dt at simulated time t (colliders at t + dt for penetration counts).
+  WcsphStepStats step(double t, double dt);
+
+  /// Density and pressure of the current state (recomputed).
+  void evaluate(std::vector<double>& density, std::vector<double>& pressure);
+
+ private:
+  void compute_density_and_pressure();
+
+  World<Dim>& world_;
+  WcsphSettings settings_;
+  double sound_speed_ = 0, tait_stiffness_ = 0;
+  CellGrid<Dim> fluid_grid_, boundary_grid_;
+  NeighborList fluid_neighbors_, boundary_neighbors_;
+  std::vector<double> density_, pressure_;
+  Points<Dim> acceleration_;
+  double max_acceleration_ = 0;
+};
+
+/// Number of particles at or beyond a collider surface (distance <= 0) at time t.
+template <int Dim>
+int count_penetrations(const World<Dim>& world, const Points<Dim>& x, double t);
+
+}  // namespace ipsph
