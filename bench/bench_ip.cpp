@@ -1,0 +1,106 @@
+// Benchmarks of one Newton iteration of the IP solver, by part: neighbours and densities,
+// gradient + Hessian assembly, factorization (full H and Schur S), solve, one line-search
+// energy evaluation. 2D at 10^3, 10^4, 10^5 particles; 3D at 10^3, 10^4 (10^5 full H in 3D
+// does not fit a laptop: DESIGN §2b). Every particle is compressed (the expensive case).
+// Run: ./build/ipsph_bench --benchmark_filter=Ip
+#include <benchmark/benchmark.h>
+
+#include "bench/bench_common.hpp"
+#include "energy/incremental_potential.hpp"
+#include "optim/linear_solver.hpp"
+
+namespace ipsph {
+
+namespace {
+
+template <int Dim>
+struct NewtonFixture {
+  World<Dim> world;
+  IncrementalPotential<Dim> potential;
+  Points<Dim> x;
+  StructuredHessian hessian;
+  Eigen::VectorXd gradient;
+
+  explicit NewtonFixture(int n)
+      : world(bench::water_block<Dim>(n)), potential(world, PotentialSettings{}) {
+    potential.begin_step(world.fluid.position, Points<Dim>::Zero(Dim, world.fluid.size()), 0.002, 0.002);
+    x = bench::squeezed(world, 0.999);
+    potential.gradient(x, gradient);
+    HessianParts<Dim> parts;
+    potential.hessian(x, parts);
+    const int count = world.fluid.size();
+    hessian.block_size = Dim;
+    hessian.blocks.resize(Dim, Dim * count);
+    for (int i = 0; i < count; ++i) hessian.blocks.template middleCols<Dim>(Dim * i) = parts.blocks[i];
+    hessian.rows = parts.rows;
+    hessian.weights = parts.weights;
+  }
+};
+
+}  // namespace
+
+template <int Dim>
+void BM_IpNeighborsAndDensity(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  ParticleState<Dim> s(f.world);
+  for (auto _ : state) s.update(f.x);
+  state.counters["particles"] = f.world.fluid.size();
+}
+
+template <int Dim>
+void BM_IpAssembly(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  HessianParts<Dim> parts;
+  Eigen::VectorXd g;
+  for (auto _ : state) {
+    f.potential.gradient(f.x, g);
+    f.potential.hessian(f.x, parts);
+    benchmark::DoNotOptimize(parts.rows.valuePtr());
+  }
+  state.counters["particles"] = f.world.fluid.size();
+  state.counters["active_rows"] = static_cast<double>(parts.rows.rows());
+}
+
+template <int Dim, class StepSolver>
+void BM_IpFactorizeAndSolve(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  StepSolver solver;
+  LinearSolveTimings timings;
+  const Eigen::VectorXd rhs = -f.gradient;
+  Eigen::VectorXd multipliers;
+  for (auto _ : state) {
+    Eigen::VectorXd p = solver.solve(f.hessian, rhs, &multipliers, timings);
+    benchmark::DoNotOptimize(p.data());
+  }
+  const double iterations = static_cast<double>(state.iterations());
+  state.counters["particles"] = f.world.fluid.size();
+  state.counters["factorize_ms"] = 1e3 * timings.factorization_s / iterations;
+  state.counters["solve_ms"] = 1e3 * timings.solve_s / iterations;
+  state.counters["matrix_size"] = timings.last_size;
+  state.counters["nnz_per_row"] = 2.0 * timings.last_nonzeros / std::max(1, timings.last_size);
+}
+
+template <int Dim>
+void BM_IpLineSearchEvaluation(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  Points<Dim> trial = f.x;
+  double sign = 1;
+  for (auto _ : state) {
+    trial(0, 0) += sign * 1e-9;  // a new point each time: neighbours and densities rebuilt
+    sign = -sign;
+    benchmark::DoNotOptimize(f.potential.value(trial));
+  }
+  state.counters["particles"] = f.world.fluid.size();
+}
+
+#define IPSPH_IP_BENCH(Dim, ...)                                                              \
+  BENCHMARK(BM_IpNeighborsAndDensity<Dim>)->__VA_ARGS__->Unit(benchmark::kMillisecond);      \
+  BENCHMARK(BM_IpAssembly<Dim>)->__VA_ARGS__->Unit(benchmark::kMillisecond);                 \
+  BENCHMARK(BM_IpFactorizeAndSolve<Dim, SchurCholeskyStep>)->__VA_ARGS__->Unit(benchmark::kMillisecond); \
+  BENCHMARK(BM_IpFactorizeAndSolve<Dim, FullCholeskyStep>)->__VA_ARGS__->Unit(benchmark::kMillisecond);  \
+  BENCHMARK(BM_IpLineSearchEvaluation<Dim>)->__VA_ARGS__->Unit(benchmark::kMillisecond)
+
+IPSPH_IP_BENCH(2, Arg(1000)->Arg(10000)->Arg(100000));
+IPSPH_IP_BENCH(3, Arg(1000)->Arg(10000));
+
+}  // namespace ipsph
