@@ -7,6 +7,7 @@
 
 #include "app/solver.hpp"
 #include "energy/incremental_potential.hpp"
+#include "energy/viscosity_energy.hpp"
 #include "optim/projected_newton.hpp"
 #include "sph/wcsph.hpp"
 
@@ -69,7 +70,8 @@ class PotentialProblem : public Problem {
 HessianMode hessian_mode(const std::string& name) {
   if (name == "gauss_newton") return HessianMode::gauss_newton;
   if (name == "projected") return HessianMode::projected;
-  throw std::invalid_argument("unknown hessian model '" + name + "' (expected gauss_newton or projected)");
+  if (name == "lumped") return HessianMode::lumped;
+  throw std::invalid_argument("unknown hessian model '" + name + "' (expected gauss_newton, lumped or projected)");
 }
 
 PotentialSettings potential_settings(const Scene& scene) {
@@ -104,6 +106,8 @@ class IpSolver : public Solver<Dim> {
     characteristic_speed_ = std::max(v0, std::sqrt(2.0 * world.gravity.norm() * height));
     if (!(characteristic_speed_ > 0)) characteristic_speed_ = world.spacing / dt_;
     pressure_.assign(world.fluid.size(), 0.0);
+    const double viscosity = scene.fluid.viscosity + scene.ip.numerical_viscosity;
+    if (viscosity > 0) viscosity_ = std::make_unique<ViscosityEnergy<Dim>>(viscosity);
   }
 
   static std::string linear_name(const Scene& scene) {
@@ -125,7 +129,13 @@ class IpSolver : public Solver<Dim> {
   StepResult step(double t, double dt) override {
     FluidParticles<Dim>& fluid = world_.fluid;
     const Points<Dim> x_old = fluid.position;
-    potential_.begin_step(fluid.position, fluid.velocity, dt, t + dt);
+    Points<Dim> velocity = fluid.velocity;
+    if (viscosity_) {
+      const auto start = std::chrono::steady_clock::now();
+      viscosity_iterations_ += viscosity_->implicit_update(potential_.state_at(x_old), dt, velocity);
+      viscosity_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+    potential_.begin_step(x_old, velocity, dt, t + dt);
     const double speed_scale = std::max(dt * world_.gravity.norm(), characteristic_speed_);
     newton_.settings().step_tolerance = settings_.velocity_tolerance * speed_scale * dt;
 
@@ -160,6 +170,7 @@ class IpSolver : public Solver<Dim> {
     factorization_s_ += report.linear.factorization_s;
     solve_s_ += report.linear.solve_s;
     analyses_ += report.linear.analyses;
+    analysis_s_ += report.linear.analysis_s;
     ++steps_;
     min_distance_ = std::min(min_distance_, potential_.min_boundary_distance(fluid.position));
 
@@ -214,7 +225,14 @@ class IpSolver : public Solver<Dim> {
   }
 
   void add_summary(nlohmann::json& summary) const override {
-    summary["energy_terms"] = potential_.term_names();
+    std::vector<std::string> terms = potential_.term_names();
+    if (viscosity_) terms.push_back(viscosity_->name());
+    summary["energy_terms"] = terms;
+    if (viscosity_) {
+      summary["viscosity"] = {{"kinematic_viscosity", viscosity_->viscosity()},
+                              {"cg_iterations_total", viscosity_iterations_},
+                              {"seconds", viscosity_s_}};
+    }
     summary["newton_iterations_total"] = iterations_total_;
     summary["newton_iterations_max"] = iterations_max_;
     summary["newton_iterations_mean"] = steps_ ? static_cast<double>(iterations_total_) / steps_ : 0.0;
@@ -229,6 +247,7 @@ class IpSolver : public Solver<Dim> {
                          {"assembly_s", potential_.assembly_seconds()},
                          {"hessian_and_gradient_s", hessian_s_},
                          {"factorization_s", factorization_s_},
+                         {"symbolic_analysis_s", analysis_s_},
                          {"solve_s", solve_s_},
                          {"line_search_s", line_search_s_}};
     summary["ip"] = {{"dt", dt_},
@@ -249,13 +268,16 @@ class IpSolver : public Solver<Dim> {
   IncrementalPotential<Dim> potential_;
   ProjectedNewton newton_;
   PotentialProblem<Dim> problem_;
+  std::unique_ptr<ViscosityEnergy<Dim>> viscosity_;
+  long viscosity_iterations_ = 0;
+  double viscosity_s_ = 0;
   double characteristic_speed_ = 1;
   std::vector<double> pressure_;
   bool multiplier_pressure_ = false;
   long iterations_total_ = 0, backtracks_ = 0, steps_ = 0;
   int iterations_max_ = 0, energy_increase_events_ = 0, line_search_failures_ = 0, cap_hits_ = 0;
   int analyses_ = 0;
-  double hessian_s_ = 0, line_search_s_ = 0, factorization_s_ = 0, solve_s_ = 0;
+  double hessian_s_ = 0, line_search_s_ = 0, factorization_s_ = 0, solve_s_ = 0, analysis_s_ = 0;
   double min_distance_ = std::numeric_limits<double>::infinity();
 };
 

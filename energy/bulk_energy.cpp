@@ -72,6 +72,40 @@ void BulkEnergy<Dim>::add_gradient(const ParticleState<Dim>& state,
 }
 
 template <int Dim>
+void BulkEnergy<Dim>::add_lumped_pair_blocks(const ParticleState<Dim>& state, double weight,
+                                             HessianParts<Dim>& parts) const {
+  // The projected pair blocks c2_i [A -A; -A A] keep only their diagonal blocks: particle k
+  // gets sum_j (c2_k + c2_j) proj(m hess W(x_kj)) + c2_k sum_b proj(rho0 V_b hess W(x_kb)),
+  // gathered per particle (race-free). diag(A, A) >= [A -A; -A A] for PSD A, so the model
+  // over-estimates curvature: a conservative, still block-diagonal, PSD Hessian.
+  const World<Dim>& world = state.world();
+  const int n = state.size();
+  const double rho0 = world.rest_density, m = world.fluid.mass;
+  const double scale = world.fluid.rest_volume * settings_.bulk_modulus;
+  const Points<Dim>& x = state.position;
+  std::vector<double> c2(n);
+  for (int i = 0; i < n; ++i) {
+    const double rho = state.density[i];
+    c2[i] = -weight * scale * strain(rho, rho0) * rho0 / (rho * rho);
+  }
+#pragma omp parallel for schedule(static)
+  for (int k = 0; k < n; ++k) {
+    Mat<Dim> block = Mat<Dim>::Zero();
+    state.fluid_neighbors.for_each(k, [&](int j) {
+      const double c = c2[k] + c2[j];
+      if (c != 0) block += pair_block(world.kernel, Vec<Dim>(x.col(k) - x.col(j)), c * m, true);
+    });
+    if (c2[k] != 0 && state.has_boundary()) {
+      state.boundary_neighbors.for_each(k, [&](int b) {
+        block += pair_block(world.kernel, Vec<Dim>(x.col(k) - world.boundary.position.col(b)),
+                            c2[k] * rho0 * world.boundary.volume[b], true);
+      });
+    }
+    parts.blocks[k] += block;
+  }
+}
+
+template <int Dim>
 void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight,
                                   HessianMode mode, HessianParts<Dim>& parts) const {
   const World<Dim>& world = state.world();
@@ -173,6 +207,10 @@ void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight
   }
 
   if (mode == HessianMode::gauss_newton) return;
+  if (mode == HessianMode::lumped) {
+    add_lumped_pair_blocks(state, weight, parts);
+    return;
+  }
   // Pair blocks: c2_i = -e_i (rho0 / rho_i^2) V0 kappa times d2 rho_i.
   const bool project = mode == HessianMode::projected;
   const int threads = omp_get_max_threads();

@@ -45,6 +45,8 @@ class BulkEnergy : public EnergyTerm<Dim> {
   }
 
  private:
+  void add_lumped_pair_blocks(const ParticleState<Dim>& state, double weight,
+                              HessianParts<Dim>& parts) const;
   BulkSettings settings_;
 };
 

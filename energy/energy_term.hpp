@@ -17,6 +17,8 @@ enum class HessianMode {
   exact,         // the true Hessian (for derivative tests)
   projected,     // each piece projected to PSD in closed form
   gauss_newton,  // bulk: rank-one terms only; others as projected
+  lumped,        // bulk: rank-one terms + the projected pair blocks lumped onto the diagonal
+                 // blocks (keeps H = block diagonal + R^T W R, so the Schur step applies)
 };
 
 template <int Dim>

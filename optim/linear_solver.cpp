@@ -44,7 +44,9 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
                     std::equal(outer_.begin(), outer_.end(), A.outerIndexPtr()) &&
                     std::equal(inner_.begin(), inner_.end(), A.innerIndexPtr());
   if (!same) {
+    const auto start = Clock::now();
     llt_.analyzePattern(A);
+    timings.analysis_s += seconds_since(start);
     outer_.assign(A.outerIndexPtr(), A.outerIndexPtr() + n + 1);
     inner_.assign(A.innerIndexPtr(), A.innerIndexPtr() + A.nonZeros());
     analysed_ = true;

@@ -22,6 +22,7 @@ struct LinearSolveTimings {
   double factorization_s = 0;  // forming the matrix (H or S) and factorizing it
   double solve_s = 0;          // right-hand sides, triangular solves, back-substitution
   int analyses = 0;            // symbolic analyses (pattern changes)
+  double analysis_s = 0;       // of factorization_s: time in symbolic analyses
   int factorizations = 0;
   long last_nonzeros = 0;      // nonzeros of the last factorized matrix (one triangle + diag)
   int last_size = 0;

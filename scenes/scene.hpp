@@ -49,7 +49,7 @@ struct IpSettings {
   double barrier_distance = 0;         // d_hat, m (0: spacing / 2)
   double barrier_stiffness = 0;        // kappa_b (0: mass / h^2)
   double max_displacement = 0;         // cap on |v| h / r_s (0: none) -> reduces the step
-  double viscosity_weight = 1.0;
+  double numerical_viscosity = 0;     // m^2/s added to fluid.viscosity for the IP solver's viscosity solve
 };
 
 struct ValidationSpec {

@@ -393,9 +393,9 @@ class SceneParser {
         value, "solvers.ip", file_,
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
-         "barrier_stiffness", "max_displacement", "viscosity_weight"});
+         "barrier_stiffness", "max_displacement", "numerical_viscosity"});
     reader.number("dt", settings.dt, Bound::positive);
-    reader.choice("hessian", settings.hessian, {"gauss_newton", "projected"});
+    reader.choice("hessian", settings.hessian, {"gauss_newton", "lumped", "projected"});
     reader.choice("linear", settings.linear, {"schur", "full"});
     reader.boolean("compression_only", settings.compression_only);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
@@ -406,7 +406,7 @@ class SceneParser {
     reader.number("barrier_distance", settings.barrier_distance, Bound::non_negative);
     reader.number("barrier_stiffness", settings.barrier_stiffness, Bound::non_negative);
     reader.number("max_displacement", settings.max_displacement, Bound::non_negative);
-    reader.number("viscosity_weight", settings.viscosity_weight, Bound::non_negative);
+    reader.number("numerical_viscosity", settings.numerical_viscosity, Bound::non_negative);
   }
 
   ValidationSpec parse_validation(const json& value) const {
