@@ -38,7 +38,8 @@ target_link_libraries(ipsph_core PUBLIC Eigen3::Eigen CHOLMOD::CHOLMOD ${IPSPH_N
 target_compile_definitions(ipsph_core PUBLIC
   IPSPH_VERSION="${PROJECT_VERSION}"
   IPSPH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-target_compile_options(ipsph_core PUBLIC -Wall -Wextra -Wno-unknown-pragmas)
+# GCC 12 reports false maybe-uninitialized warnings inside Eigen fixed-size expressions.
+target_compile_options(ipsph_core PUBLIC -Wall -Wextra -Wno-unknown-pragmas -Wno-maybe-uninitialized)
 if(IPSPH_WARNINGS_AS_ERRORS)
   target_compile_options(ipsph_core PRIVATE -Werror)
 endif()
