@@ -60,7 +60,9 @@ class SceneMetrics {
     if (type_ == "hydrostatic") {
       double extent = tank_.max[0] - tank_.min[0];
       if (Dim == 3) extent *= tank_.max[2] - tank_.min[2];
-      height_ = fluid_height_from_volume(world.fluid.size(), world.fluid.rest_volume, extent);
+      // The lattice cell s^d is the volume a particle fills at rest (the calibrated mass / rho0
+      // differs from it by the kernel's lattice-sum error, 3.8 % for Wendland C2 at r_s = 2 s).
+      height_ = fluid_height_from_volume(world.fluid.size(), std::pow(spacing_, Dim), extent);
       pressure_error_ = hydrostatic_pressure_rms_error<Dim>(x, pressure, world.rest_density,
                                                             gravity_, height_, tank_.min[1]);
       residual_speed_ = world.fluid.velocity.cols() ? world.fluid.velocity.colwise().norm().maxCoeff() : 0;
