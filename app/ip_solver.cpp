@@ -82,6 +82,7 @@ PotentialSettings potential_settings(const Scene& scene) {
   p.hessian_mode = hessian_mode(scene.ip.hessian);
   p.barrier_distance = scene.ip.barrier_distance;
   p.barrier_stiffness = scene.ip.barrier_stiffness;
+  p.monotone_active_set = scene.ip.monotone_active_set;
   return p;
 }
 

@@ -132,6 +132,7 @@ void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight
     } else {
       c = (active || J < 1.0 + settings_.active_margin) ? 1.0 : 0.0;
     }
+    if (mode != HessianMode::exact && sticky_ && (*sticky_)[i]) c = std::max(c, 1.0);
     if (c != 0) {
       coefficient[i] = c;
       row_of[i] = static_cast<int>(row_particle.size());

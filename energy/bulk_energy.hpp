@@ -34,6 +34,11 @@ class BulkEnergy : public EnergyTerm<Dim> {
   void add_hessian(const ParticleState<Dim>& state, double weight, HessianMode mode,
                    HessianParts<Dim>& parts) const override;
 
+  /// Particles flagged here keep their rank-one term whatever their J (a monotone active set
+  /// within one time step: once a particle's row is in the model it stays, which stops
+  /// Newton from cycling on particles that flip between compressed and free). Null: none.
+  void set_sticky_rows(const std::vector<char>* sticky) { sticky_ = sticky; }
+
   /// e_i for a density.
   double strain(double density, double rest_density) const {
     const double e = rest_density / density - 1.0;
@@ -48,6 +53,7 @@ class BulkEnergy : public EnergyTerm<Dim> {
   void add_lumped_pair_blocks(const ParticleState<Dim>& state, double weight,
                               HessianParts<Dim>& parts) const;
   BulkSettings settings_;
+  const std::vector<char>* sticky_ = nullptr;
 };
 
 }  // namespace ipsph

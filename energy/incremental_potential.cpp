@@ -18,6 +18,7 @@ IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
       probe_(world) {
   if (world.has_gravity()) gravity_ = std::make_unique<GravityEnergy<Dim>>(world.fluid.mass, world.gravity);
   bulk_ = std::make_unique<BulkEnergy<Dim>>(settings.bulk);
+  if (settings.monotone_active_set) bulk_->set_sticky_rows(&sticky_rows_);
   barrier_distance_ = settings.barrier_distance > 0 ? settings.barrier_distance : 0.5 * world.spacing;
   for (const Collider<Dim>& c : world.colliders)
     barriers_.push_back(std::make_unique<BarrierEnergy<Dim>>(c, barrier_distance_, settings.barrier_stiffness));
@@ -43,6 +44,7 @@ void IncrementalPotential<Dim>::begin_step(const Points<Dim>& position, const Po
   for (auto& b : barriers_)
     b->set_stiffness(settings_.barrier_stiffness > 0 ? settings_.barrier_stiffness
                                                      : world_.fluid.mass / (dt * dt));
+  sticky_rows_.assign(position.cols(), 0);
   state_.time = probe_.time = time_next;
   state_.valid = probe_.valid = false;
 }
@@ -92,6 +94,8 @@ void IncrementalPotential<Dim>::hessian(const Points<Dim>& x, HessianParts<Dim>&
   inertia_.add_hessian(s, 1.0, settings_.hessian_mode, parts);
   bulk_->add_hessian(s, h2, settings_.hessian_mode, parts);
   for (const auto& b : barriers_) b->add_hessian(s, h2, settings_.hessian_mode, parts);
+  if (settings_.monotone_active_set)
+    for (int i : parts.row_particle) sticky_rows_[i] = 1;
   assembly_seconds_ += seconds_since(start);
 }
 

@@ -20,6 +20,7 @@ struct PotentialSettings {
   HessianMode hessian_mode = HessianMode::gauss_newton;
   double barrier_distance = 0;   // d_hat, m (0: spacing / 2)
   double barrier_stiffness = 0;  // kappa_b (0: mass / h^2, set each step)
+  bool monotone_active_set = true;  // bulk rows, once in a step's Hessian, stay for the step
 };
 
 template <int Dim>
@@ -66,6 +67,7 @@ class IncrementalPotential {
   std::unique_ptr<BulkEnergy<Dim>> bulk_;
   std::vector<std::unique_ptr<BarrierEnergy<Dim>>> barriers_;
   ParticleState<Dim> state_, probe_;
+  std::vector<char> sticky_rows_;
   double assembly_seconds_ = 0;
 };
 

@@ -42,6 +42,7 @@ struct IpSettings {
   std::string linear = "schur";        // "schur" or "full"
   bool compression_only = true;        // clamp (J - 1) at 0 from above
   double active_margin = 0.01;         // keep the Gauss-Newton term for J < 1 + margin
+  bool monotone_active_set = true;     // a bulk row, once in a step's Hessian, stays for the step
   double velocity_tolerance = 0.01;    // fraction of max(h|g|, characteristic speed)
   double density_tolerance = 1e-3;     // eps_rho: the step changes no density by more than this
   int max_iterations = 100;
