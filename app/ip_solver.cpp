@@ -83,6 +83,7 @@ PotentialSettings potential_settings(const Scene& scene) {
   p.barrier_distance = scene.ip.barrier_distance;
   p.barrier_stiffness = scene.ip.barrier_stiffness;
   p.monotone_active_set = scene.ip.monotone_active_set;
+  p.neighbor_skin = scene.ip.neighbor_skin;
   return p;
 }
 
@@ -243,6 +244,7 @@ class IpSolver : public Solver<Dim> {
     summary["iteration_cap_hits"] = cap_hits_;
     summary["min_boundary_distance"] = std::isfinite(min_distance_) ? nlohmann::json(min_distance_) : nlohmann::json(nullptr);
     summary["symbolic_analyses"] = analyses_;
+    summary["neighbor_rebuilds"] = potential_.neighbor_rebuilds();
     summary["pressure_source"] = multiplier_pressure_ ? "newton_multipliers" : "density";
     summary["timing"] = {{"neighbors_s", potential_.neighbor_seconds()},
                          {"assembly_s", potential_.assembly_seconds()},

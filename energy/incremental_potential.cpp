@@ -19,6 +19,8 @@ IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
   if (world.has_gravity()) gravity_ = std::make_unique<GravityEnergy<Dim>>(world.fluid.mass, world.gravity);
   bulk_ = std::make_unique<BulkEnergy<Dim>>(settings.bulk);
   if (settings.monotone_active_set) bulk_->set_sticky_rows(&sticky_rows_);
+  state_.set_skin(settings.neighbor_skin * world.support_radius());
+  probe_.set_skin(settings.neighbor_skin * world.support_radius());
   barrier_distance_ = settings.barrier_distance > 0 ? settings.barrier_distance : 0.5 * world.spacing;
   for (const Collider<Dim>& c : world.colliders)
     barriers_.push_back(std::make_unique<BarrierEnergy<Dim>>(c, barrier_distance_, settings.barrier_stiffness));

@@ -21,6 +21,7 @@ struct PotentialSettings {
   double barrier_distance = 0;   // d_hat, m (0: spacing / 2)
   double barrier_stiffness = 0;  // kappa_b (0: mass / h^2, set each step)
   bool monotone_active_set = true;  // bulk rows, once in a step's Hessian, stay for the step
+  double neighbor_skin = 0;         // Verlet skin as a fraction of r_s (0: exact lists)
 };
 
 template <int Dim>
@@ -55,6 +56,7 @@ class IncrementalPotential {
   double barrier_distance() const { return barrier_distance_; }
 
   double neighbor_seconds() const { return state_.neighbor_seconds + probe_.neighbor_seconds; }
+  long neighbor_rebuilds() const { return state_.rebuilds + probe_.rebuilds; }
   double assembly_seconds() const { return assembly_seconds_; }
 
  private:

@@ -15,18 +15,33 @@ namespace ipsph {
 template <int Dim>
 class ParticleState {
  public:
-  explicit ParticleState(const World<Dim>& world) : world_(&world) {
-    if (world.boundary.size() > 0)
-      boundary_grid_.build(world.boundary.position, world.support_radius());
-  }
+  explicit ParticleState(const World<Dim>& world) : world_(&world) {}
 
-  /// Moves the state to positions x (Dim by N), rebuilding neighbours and densities.
+  /// Moves the state to positions x (Dim by N): densities always, neighbour lists only when a
+  /// particle has moved more than half the skin since they were built (Verlet lists of radius
+  /// r_s + skin; pairs beyond r_s carry W = 0). A stable list keeps the sparsity pattern of
+  /// the Newton matrices, so their symbolic analysis is reused.
   void update(const Points<Dim>& x) {
     const auto start = std::chrono::steady_clock::now();
     position = x;
-    grid_.build(position, world_->support_radius());
-    fluid_neighbors = grid_.query(position, true);
-    if (world_->boundary.size() > 0) boundary_neighbors = boundary_grid_.query(position, false);
+    const double radius = world_->support_radius() + skin_;
+    bool rebuild = !lists_valid_ || built_at_.cols() != x.cols();
+    if (!rebuild) {
+      const double limit = 0.25 * skin_ * skin_;
+      rebuild = (x - built_at_).colwise().squaredNorm().maxCoeff() >= limit;
+    }
+    if (rebuild) {
+      grid_.build(position, radius);
+      fluid_neighbors = grid_.query(position, true);
+      if (has_boundary()) {
+        if (boundary_radius_ != radius) boundary_grid_.build(world_->boundary.position, radius);
+        boundary_radius_ = radius;
+        boundary_neighbors = boundary_grid_.query(position, false);
+      }
+      built_at_ = x;
+      lists_valid_ = true;
+      ++rebuilds;
+    }
     compute_density(world_->kernel, position, world_->fluid.mass, fluid_neighbors,
                     world_->boundary, has_boundary() ? &boundary_neighbors : nullptr,
                     world_->rest_density, density);
@@ -34,6 +49,13 @@ class ParticleState {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     valid = true;
   }
+
+  /// Skin of the Verlet lists in metres (0: exact lists rebuilt at every update).
+  void set_skin(double skin) {
+    skin_ = skin;
+    lists_valid_ = false;
+  }
+  double skin() const { return skin_; }
 
   bool has_boundary() const { return world_->boundary.size() > 0; }
   const World<Dim>& world() const { return *world_; }
@@ -45,10 +67,14 @@ class ParticleState {
   bool valid = false;
   double time = 0;               // the time the colliders are evaluated at (t^{n+1})
   double neighbor_seconds = 0;   // accumulated cost of update()
+  long rebuilds = 0;             // neighbour-list builds
 
  private:
   const World<Dim>* world_;
   CellGrid<Dim> grid_, boundary_grid_;
+  double skin_ = 0, boundary_radius_ = -1;
+  Points<Dim> built_at_;
+  bool lists_valid_ = false;
 };
 
 }  // namespace ipsph

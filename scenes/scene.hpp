@@ -43,6 +43,7 @@ struct IpSettings {
   bool compression_only = true;        // clamp (J - 1) at 0 from above
   double active_margin = 0.01;         // keep the Gauss-Newton term for J < 1 + margin
   bool monotone_active_set = true;     // a bulk row, once in a step's Hessian, stays for the step
+  double neighbor_skin = 0;            // Verlet-list skin as a fraction of r_s (0: exact lists)
   double velocity_tolerance = 0.01;    // fraction of max(h|g|, characteristic speed)
   double density_tolerance = 1e-3;     // eps_rho: the step changes no density by more than this
   int max_iterations = 100;

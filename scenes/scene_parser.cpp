@@ -393,7 +393,7 @@ class SceneParser {
         value, "solvers.ip", file_,
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
-         "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set"});
+         "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set", "neighbor_skin"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, {"gauss_newton", "lumped", "projected"});
     reader.choice("linear", settings.linear, {"schur", "full"});
@@ -408,6 +408,7 @@ class SceneParser {
     reader.number("barrier_stiffness", settings.barrier_stiffness, Bound::non_negative);
     reader.number("max_displacement", settings.max_displacement, Bound::non_negative);
     reader.number("numerical_viscosity", settings.numerical_viscosity, Bound::non_negative);
+    reader.number("neighbor_skin", settings.neighbor_skin, Bound::non_negative);
   }
 
   ValidationSpec parse_validation(const json& value) const {
