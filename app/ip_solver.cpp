@@ -8,6 +8,7 @@
 #include "app/solver.hpp"
 #include "energy/incremental_potential.hpp"
 #include "energy/viscosity_energy.hpp"
+#include "optim/lbfgs_nlopt.hpp"
 #include "optim/projected_newton.hpp"
 #include "sph/wcsph.hpp"
 
@@ -150,7 +151,21 @@ class IpSolver : public Solver<Dim> {
     StepResult r;
     NewtonReport report;
     try {
-      report = newton_.minimize(problem_, x);
+      if (settings_.minimizer == "lbfgs") {
+        // The comparison minimizer: same E and grad E, no Hessian (DESIGN §2).
+        LbfgsSettings lbfgs;
+        lbfgs.step_tolerance = newton_.settings().step_tolerance;
+        const LbfgsReport l = minimize_lbfgs(problem_, x, lbfgs);
+        report.iterations = l.evaluations;
+        report.converged = l.converged;
+        report.final_energy = l.final_energy;
+        if (!l.converged) {
+          r.failed = true;
+          r.message = "L-BFGS (NLopt) stopped with '" + l.result + "' at t = " + std::to_string(t);
+        }
+      } else {
+        report = newton_.minimize(problem_, x);
+      }
     } catch (const std::exception& e) {
       r.failed = true;
       r.finite = fluid.position.allFinite();
@@ -193,13 +208,15 @@ class IpSolver : public Solver<Dim> {
         pressure_[i] = potential_.bulk().pressure(rho[i], world_.rest_density) - report.multipliers[k] / h2v;
       }
     }
-    r.finite = fluid.position.allFinite() && fluid.velocity.allFinite();
+    r.finite = r.finite && fluid.position.allFinite() && fluid.velocity.allFinite();
     r.max_speed = r.finite ? fluid.velocity.colwise().norm().maxCoeff() : 0.0;
     r.penetrations = count_penetrations(world_, fluid.position, t + dt);
     r.extra = {static_cast<double>(report.iterations), report.final_step_norm / dt,
                static_cast<double>(report.backtracks), report.hit_cap ? 1.0 : 0.0,
                r.max_speed * dt / world_.support_radius()};
-    if (!r.finite) {
+    if (r.failed) {
+      // the minimizer's message stands
+    } else if (!r.finite) {
       r.failed = true;
       r.message = "non-finite particle state";
     } else if (report.hit_cap && settings_.on_max_iterations == "fail") {
@@ -256,6 +273,7 @@ class IpSolver : public Solver<Dim> {
     summary["ip"] = {{"dt", dt_},
                      {"hessian", settings_.hessian},
                      {"linear", newton_.linear_solver().name()},
+                     {"minimizer", settings_.minimizer},
                      {"compression_only", settings_.compression_only},
                      {"velocity_tolerance", settings_.velocity_tolerance},
                      {"characteristic_speed", characteristic_speed_},

@@ -40,6 +40,7 @@ struct IpSettings {
   double dt = 0.002;                   // fixed step, s
   std::string hessian = "gauss_newton";  // "gauss_newton" or "projected"
   std::string linear = "schur";        // "schur" or "full"
+  std::string minimizer = "newton";    // "newton" (projected Newton) or "lbfgs" (NLopt, comparison)
   bool compression_only = true;        // clamp (J - 1) at 0 from above
   double active_margin = 0.01;         // keep the Gauss-Newton term for J < 1 + margin
   bool monotone_active_set = true;     // a bulk row, once in a step's Hessian, stays for the step
