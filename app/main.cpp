@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "app/compare.hpp"
 #include "app/run.hpp"
 #include "scenes/scene_parser.hpp"
 
@@ -47,6 +48,36 @@ int main(int argc, char** argv) {
   run_cmd->add_flag("--no-frames", [&](int64_t) { run.write_frames = false; }, "Do not write ParaView frames");
   run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
 
+  ipsph::CompareOptions compare;
+  CLI::App* compare_cmd = app.add_subcommand(
+      "compare",
+      "Work-precision sweep: each solver over its accuracy knob (IP: step and Newton tolerance; "
+      "WCSPH: CFL factor at the scene's stiffness and at c = 10 v_max); writes compare.csv, "
+      "compare.md, compare.png and runs/<name>/ (docs/results.md)");
+  compare_cmd->add_option("scene", compare.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
+  compare_cmd->add_option("--out", compare.out_dir, "Output folder")->required();
+  compare_cmd->add_option("--solvers", compare.solvers, "Solvers to sweep, comma-separated: ip,wcsph")
+      ->delimiter(',')
+      ->capture_default_str();
+  compare_cmd->add_option("--dts", compare.dts,
+                          "IP time steps in s, comma-separated (default: up to 5 steps from the "
+                          "WCSPH CFL step to the output interval)")
+      ->delimiter(',');
+  compare_cmd->add_option("--cfls", compare.cfls, "WCSPH CFL factors, comma-separated (default: 0.1,0.2,0.4)")
+      ->delimiter(',');
+  compare_cmd->add_option("--tolerances", compare.tolerances,
+                          "IP density tolerances: the first at every step, the others at two "
+                          "middle steps (default: the scene's and 10 times it)")
+      ->delimiter(',');
+  compare_cmd->add_option("--set", compare.overrides, "Override a scene field of every run: path=value (repeatable)");
+  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run (default: all cores)");
+  compare_cmd->add_option("--budget", compare.budget, "Wall-time budget of each run in s; a run past it stops as over_budget (0: none)")
+      ->capture_default_str();
+  compare_cmd->add_option("--reference-dt", compare.reference_dt,
+                          "Step of an extra IP reference run (default: the reference is the IP run at the smallest step)");
+  compare_cmd->add_flag("--no-plot", [&](int64_t) { compare.plot = false; }, "Do not write compare.png");
+  compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -54,6 +85,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*run_cmd) return run_command(run);
+    if (*compare_cmd) return ipsph::run_compare(compare);
   } catch (const ipsph::SceneError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return ipsph::exit_bad_input;

@@ -79,7 +79,7 @@ RunOutcome run_dim(const Scene& scene, const RunOptions& options) {
                                       "mean_density_error", "max_speed", "penetrations",
                                       "wall_time_s"};
   for (const std::string& c : solver->extra_columns()) columns.push_back(c);
-  StepsCsv csv(out / "steps.csv", columns);
+  StepsCsv csv(out, columns);
 
   nlohmann::json summary;
   summary["ipsph_version"] = IPSPH_VERSION;
@@ -159,6 +159,7 @@ RunOutcome run_dim(const Scene& scene, const RunOptions& options) {
         break;
       }
       progress.update(t, end_time, steps, wall);
+      if (options.on_step) options.on_step(t, end_time);
     }
   } catch (const std::exception& e) {
     status = "failed";

@@ -1,6 +1,7 @@
 #pragma once
 // `ipsph run`: one scene, one solver, results in an output folder.
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -18,6 +19,9 @@ struct RunOptions {
   bool quiet = false;
   bool write_frames = true;
   double wall_time_budget = 0;         // s; > 0 stops the run as "over budget"
+  /// Called after every step with the simulated time and the end time (the progress bar of
+  /// `ipsph compare`); may be empty.
+  std::function<void(double t, double end_time)> on_step;
 };
 
 /// Exit status of a run (DESIGN §5).

@@ -64,7 +64,7 @@ void BulkEnergy<Dim>::add_gradient(const ParticleState<Dim>& state,
     if (a[k] != 0 && state.has_boundary()) {
       state.boundary_neighbors.for_each(k, [&](int b) {
         g += a[k] * rho0 * world.boundary.volume[b] *
-             world.kernel.gradient(x.col(k) - world.boundary.position.col(b));
+             world.kernel.gradient(x.col(k) - state.boundary().position.col(b));
       });
     }
     gradient.template segment<Dim>(Dim * k) += g;
@@ -97,7 +97,7 @@ void BulkEnergy<Dim>::add_lumped_pair_blocks(const ParticleState<Dim>& state, do
     });
     if (c2[k] != 0 && state.has_boundary()) {
       state.boundary_neighbors.for_each(k, [&](int b) {
-        block += pair_block(world.kernel, Vec<Dim>(x.col(k) - world.boundary.position.col(b)),
+        block += pair_block(world.kernel, Vec<Dim>(x.col(k) - state.boundary().position.col(b)),
                             c2[k] * rho0 * world.boundary.volume[b], true);
       });
     }
@@ -159,7 +159,7 @@ void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight
     if (state.has_boundary()) {
       state.boundary_neighbors.for_each(i, [&](int b) {
         self += rho0 * world.boundary.volume[b] *
-                kernel.gradient(x.col(i) - world.boundary.position.col(b));
+                kernel.gradient(x.col(i) - state.boundary().position.col(b));
       });
     }
     int k = start[r];
@@ -237,7 +237,7 @@ void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight
     });
     if (state.has_boundary()) {
       state.boundary_neighbors.for_each(i, [&](int b) {
-        self += pair_block(kernel, Vec<Dim>(x.col(i) - world.boundary.position.col(b)),
+        self += pair_block(kernel, Vec<Dim>(x.col(i) - state.boundary().position.col(b)),
                            c2 * rho0 * world.boundary.volume[b], project);
       });
     }

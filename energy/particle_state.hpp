@@ -25,6 +25,12 @@ class ParticleState {
     const auto start = std::chrono::steady_clock::now();
     position = x;
     const double radius = world_->support_radius() + skin_;
+    const bool moving = world_->has_moving_colliders();
+    if (moving) {
+      world_->boundary_at(time, moving_boundary_);
+      boundary_radius_ = -1;  // the samples moved: rebuild their grid and lists
+      lists_valid_ = false;
+    }
     bool rebuild = !lists_valid_ || built_at_.cols() != x.cols();
     if (!rebuild) {
       const double limit = 0.25 * skin_ * skin_;
@@ -34,7 +40,7 @@ class ParticleState {
       grid_.build(position, radius);
       fluid_neighbors = grid_.query(position, true);
       if (has_boundary()) {
-        if (boundary_radius_ != radius) boundary_grid_.build(world_->boundary.position, radius);
+        if (boundary_radius_ != radius) boundary_grid_.build(boundary().position, radius);
         boundary_radius_ = radius;
         boundary_neighbors = boundary_grid_.query(position, false);
       }
@@ -43,7 +49,7 @@ class ParticleState {
       ++rebuilds;
     }
     compute_density(world_->kernel, position, world_->fluid.mass, fluid_neighbors,
-                    world_->boundary, has_boundary() ? &boundary_neighbors : nullptr,
+                    boundary(), has_boundary() ? &boundary_neighbors : nullptr,
                     world_->rest_density, density);
     neighbor_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -58,6 +64,10 @@ class ParticleState {
   double skin() const { return skin_; }
 
   bool has_boundary() const { return world_->boundary.size() > 0; }
+  /// Boundary samples where they are at `time` (moved with their colliders).
+  const BoundarySamples<Dim>& boundary() const {
+    return world_->has_moving_colliders() ? moving_boundary_ : world_->boundary;
+  }
   const World<Dim>& world() const { return *world_; }
   int size() const { return static_cast<int>(position.cols()); }
 
@@ -73,6 +83,7 @@ class ParticleState {
   const World<Dim>* world_;
   CellGrid<Dim> grid_, boundary_grid_;
   double skin_ = 0, boundary_radius_ = -1;
+  BoundarySamples<Dim> moving_boundary_;
   Points<Dim> built_at_;
   bool lists_valid_ = false;
 };

@@ -40,7 +40,7 @@ Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim
     if (state.has_boundary()) {
       state.boundary_neighbors.for_each(i, [&](int b) {
         Vec<Dim> dir = Vec<Dim>::Zero();
-        const double k = coefficient(Vec<Dim>(x.col(i) - world.boundary.position.col(b)),
+        const double k = coefficient(Vec<Dim>(x.col(i) - state.boundary().position.col(b)),
                                      rho0 * world.boundary.volume[b], dir);
         self += k * dir * dir.transpose();
       });

@@ -51,6 +51,12 @@ World<Dim> build_world(const Scene& scene) {
       for (int r = 0; r < Dim; ++r)
         for (int c = 0; c < Dim; ++c) grad(r, c) = block.velocity_gradient[r * Dim + c];
     for (const Vec<Dim>& p : points) {
+      // Flow around an obstacle: lattice points inside (or within s/4 of) a sphere are skipped.
+      bool inside_obstacle = false;
+      for (const ColliderSpec& c : scene.colliders)
+        if (c.type == "sphere" && (p - to_vec<Dim>(c.center)).norm() < c.radius + 0.25 * s)
+          inside_obstacle = true;
+      if (inside_obstacle) continue;
       x.push_back(p);
       v.push_back(v0 + grad * (p - center));
     }

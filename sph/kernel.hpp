@@ -4,7 +4,7 @@
 // Both kernels are written in terms of q = r / support_radius, support radius r_s (W = 0 for
 // r >= r_s). Radial derivatives W'(r), W''(r) give gradient and Hessian:
 //   grad W = W'(r) r_hat,   hess W = W''(r) r_hat r_hat^T + W'(r)/r (I - r_hat r_hat^T).
-// At r = 0 the gradient is 0 and the Hessian is W''(0) I (both kernels are smooth there).
+// At r = 0 the gradient is 0 and the Hessian is W''(0) I (both kernels are C2 there; W'''(0) != 0).
 
 #include <cmath>
 #include <stdexcept>

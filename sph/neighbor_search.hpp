@@ -83,13 +83,15 @@ class CellGrid {
   void for_each_near(const Vec<Dim>& p, F&& f) const {
     if (sources_ == nullptr || sources_->cols() == 0) return;
     const double r2 = radius_ * radius_;
-    Eigen::Matrix<int64_t, Dim, 1> c;
-    for (int d = 0; d < Dim; ++d)
-      c[d] = static_cast<int64_t>(std::floor((p[d] - origin_[d]) / radius_));
     Eigen::Matrix<int64_t, Dim, 1> lo, hi;
     for (int d = 0; d < Dim; ++d) {
-      lo[d] = std::max<int64_t>(c[d] - 1, 0);
-      hi[d] = std::min<int64_t>(c[d] + 1, cells_[d] - 1);
+      const double u = (p[d] - origin_[d]) / radius_;
+      if (!(u > -2.0 && u < static_cast<double>(cells_[d]) + 1.0)) return;  // also NaN
+      // Sources were binned with their own rounding: a pair at distance just below the radius
+      // can sit two rounded cells apart, so widen the range by a relative hair.
+      const double slack = 1e-9 * (1.0 + std::abs(u));
+      lo[d] = std::max<int64_t>(static_cast<int64_t>(std::floor(u - 1.0 - slack)), 0);
+      hi[d] = std::min<int64_t>(static_cast<int64_t>(std::floor(u + 1.0 + slack)), cells_[d] - 1);
       if (lo[d] > hi[d]) return;
     }
     Eigen::Matrix<int64_t, Dim, 1> q = lo;

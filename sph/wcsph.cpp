@@ -11,7 +11,8 @@ TimeStepWcsph<Dim>::TimeStepWcsph(World<Dim>& world, const WcsphSettings& settin
   sound_speed_ = settings.sound_speed > 0 ? settings.sound_speed
                                           : std::sqrt(world.bulk_modulus / world.rest_density);
   tait_stiffness_ = world.rest_density * sound_speed_ * sound_speed_ / gamma;
-  if (world.boundary.size() > 0) boundary_grid_.build(world.boundary.position, world.support_radius());
+  boundary_ = world.boundary;
+  if (boundary_.size() > 0) boundary_grid_.build(boundary_.position, world.support_radius());
   acceleration_.setZero(Dim, world.fluid.size());
 }
 
@@ -27,13 +28,18 @@ double TimeStepWcsph<Dim>::stable_dt() const {
 }
 
 template <int Dim>
-void TimeStepWcsph<Dim>::compute_density_and_pressure() {
+void TimeStepWcsph<Dim>::compute_density_and_pressure(double t) {
   const Points<Dim>& x = world_.fluid.position;
+  time_ = t;
+  if (world_.has_moving_colliders() && boundary_.size() > 0) {
+    world_.boundary_at(t, boundary_);
+    boundary_grid_.build(boundary_.position, world_.support_radius());
+  }
   fluid_grid_.build(x, world_.support_radius());
   fluid_neighbors_ = fluid_grid_.query(x, true);
-  const bool walls = world_.boundary.size() > 0;
+  const bool walls = boundary_.size() > 0;
   if (walls) boundary_neighbors_ = boundary_grid_.query(x, false);
-  compute_density(world_.kernel, x, world_.fluid.mass, fluid_neighbors_, world_.boundary,
+  compute_density(world_.kernel, x, world_.fluid.mass, fluid_neighbors_, boundary_,
                   walls ? &boundary_neighbors_ : nullptr, world_.rest_density, density_);
   pressure_.resize(density_.size());
   const double rho0 = world_.rest_density;
@@ -43,7 +49,7 @@ void TimeStepWcsph<Dim>::compute_density_and_pressure() {
 
 template <int Dim>
 void TimeStepWcsph<Dim>::evaluate(std::vector<double>& density, std::vector<double>& pressure) {
-  compute_density_and_pressure();
+  compute_density_and_pressure(time_);
   density = density_;
   pressure = pressure_;
 }
@@ -51,7 +57,7 @@ void TimeStepWcsph<Dim>::evaluate(std::vector<double>& density, std::vector<doub
 template <int Dim>
 WcsphStepStats TimeStepWcsph<Dim>::step(double t, double dt) {
   WcsphStepStats stats;
-  compute_density_and_pressure();
+  compute_density_and_pressure(t);
   density_error(density_, world_.rest_density, stats.max_density_error, stats.mean_density_error);
 
   FluidParticles<Dim>& fluid = world_.fluid;
@@ -85,15 +91,15 @@ WcsphStepStats TimeStepWcsph<Dim>::step(double t, double dt) {
     });
     if (walls) {
       boundary_neighbors_.for_each(i, [&](int b) {
-        const Vec<Dim> r = x.col(i) - world_.boundary.position.col(b);
+        const Vec<Dim> r = x.col(i) - boundary_.position.col(b);
         const Vec<Dim> grad = kernel.gradient(r);
         double coefficient = 2.0 * pi_over_rho2;
-        const double vr = v.col(i).dot(r);
+        const double vr = (v.col(i) - world_.colliders[boundary_.collider[b]].velocity).dot(r);
         if (alpha > 0 && vr < 0) {
           const double mu = smoothing * vr / (r.squaredNorm() + eps2);
           coefficient += -alpha * sound_speed_ * mu / density_[i];
         }
-        a -= rho0 * world_.boundary.volume[b] * coefficient * grad;
+        a -= rho0 * boundary_.volume[b] * coefficient * grad;
       });
     }
     acceleration_.col(i) = a;
@@ -121,6 +127,7 @@ WcsphStepStats TimeStepWcsph<Dim>::step(double t, double dt) {
   stats.finite = fluid.position.allFinite() && fluid.velocity.allFinite();
   stats.max_speed = n > 0 && stats.finite ? fluid.velocity.colwise().norm().maxCoeff() : 0.0;
   if (stats.finite) stats.penetrations = count_penetrations(world_, fluid.position, t + dt);
+  time_ = t + dt;  // evaluate() sees the state at the end of the step
   return stats;
 }
 

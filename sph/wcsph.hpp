@@ -46,7 +46,7 @@ class TimeStepWcsph {
   void evaluate(std::vector<double>& density, std::vector<double>& pressure);
 
  private:
-  void compute_density_and_pressure();
+  void compute_density_and_pressure(double t);
 
   World<Dim>& world_;
   WcsphSettings settings_;
@@ -54,6 +54,8 @@ class TimeStepWcsph {
   CellGrid<Dim> fluid_grid_, boundary_grid_;
   NeighborList fluid_neighbors_, boundary_neighbors_;
   std::vector<double> density_, pressure_;
+  BoundarySamples<Dim> boundary_;  // the samples where they are now (they move with colliders)
+  double time_ = 0;
   Points<Dim> acceleration_;
   double max_acceleration_ = 0;
 };

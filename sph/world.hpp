@@ -35,6 +35,19 @@ struct World {
   std::vector<Collider<Dim>> colliders;
 
   double support_radius() const { return kernel.support_radius(); }
+
+  /// True if any collider has a prescribed velocity (its boundary samples move with it).
+  bool has_moving_colliders() const {
+    for (const Collider<Dim>& c : colliders)
+      if (c.velocity.squaredNorm() > 0) return true;
+    return false;
+  }
+  /// Boundary samples at time t: each shifted by its collider's velocity times t.
+  void boundary_at(double t, BoundarySamples<Dim>& out) const {
+    out = boundary;
+    for (int b = 0; b < boundary.size(); ++b)
+      out.position.col(b) += t * colliders[boundary.collider[b]].velocity;
+  }
 };
 
 }  // namespace ipsph

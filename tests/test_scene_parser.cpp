@@ -273,7 +273,7 @@ TEST(SceneParser, BadEnum) {
       "one of \"cubic_spline\", \"wendland_c2\", got \"gaussian\"");
   expect_field_error(
       "bad_hessian", [](json& d) { d["solvers"]["ip"]["hessian"] = "newton"; },
-      "solvers.ip.hessian", "\"gauss_newton\", \"projected\"");
+      "solvers.ip.hessian", "\"gauss_newton\", \"lumped\", \"projected\"");
   expect_field_error(
       "bad_policy", [](json& d) { d["solvers"]["ip"]["on_max_iterations"] = "stop"; },
       "solvers.ip.on_max_iterations", "\"continue\", \"fail\"");

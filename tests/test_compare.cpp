@@ -1,0 +1,550 @@
+// Tests of app/compare: the sweep a scene and options produce, the VTU reader, the position RMS
+// against a reference run, the CSV / Markdown writers and a small end-to-end compare.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "app/compare.hpp"
+#include "app/output.hpp"
+#include "scenes/scene_parser.hpp"
+
+namespace ipsph {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// A fresh, empty folder per test, removed at the end.
+class TempFolder {
+ public:
+  TempFolder() {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path_ = fs::temp_directory_path() / ("ipsph_" + std::string(info->test_suite_name()) + "_" +
+                                         info->name() + "_" + std::to_string(::getpid()));
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempFolder() {
+    std::error_code ignored;
+    fs::remove_all(path_, ignored);
+  }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> lines;
+  std::stringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) lines.push_back(line);
+  return lines;
+}
+
+/// A 2D dam break's sweep inputs, as sweep_inputs gives them for dam_break_2d.json at 10
+/// particles across (c = 31.6 m/s, v_max = sqrt(2 g 2a) = 1.50 m/s, r_s = 0.01143 m).
+SweepInputs dam_break_inputs() {
+  SweepInputs in;
+  in.dimension = 2;
+  in.particles = 200;
+  in.spacing = 0.005715;
+  in.support_radius = 0.01143;
+  in.rest_density = 1000;
+  in.bulk_modulus = 1e6;
+  in.sound_speed = std::sqrt(1e6 / 1000);
+  in.max_speed = std::sqrt(2 * 9.81 * 0.1143);
+  in.wcsph_cfl = 0.4;
+  in.wcsph_cfl_dt = 0.4 * in.support_radius / (in.sound_speed + in.max_speed);
+  in.output_interval = 0.01;
+  in.end_time = 0.2;
+  in.density_tolerance = 1e-3;
+  return in;
+}
+
+int count_solver(const std::vector<PlannedRun>& plan, const std::string& solver) {
+  int n = 0;
+  for (const PlannedRun& r : plan) n += r.solver == solver;
+  return n;
+}
+
+bool has_override(const PlannedRun& r, const std::string& text) {
+  for (const std::string& o : r.overrides)
+    if (o == text) return true;
+  return false;
+}
+
+// --- the sweep ---------------------------------------------------------------------------
+
+TEST(CompareSweep, DefaultIpStepsGoFromTheCflStepToTheOutputInterval) {
+  const std::vector<double> steps = default_ip_steps(1.3786e-4, 0.01);
+  ASSERT_EQ(steps.size(), 5u);
+  EXPECT_DOUBLE_EQ(steps.front(), 1.38e-4);  // rounded to 3 digits
+  EXPECT_DOUBLE_EQ(steps.back(), 0.01);
+  for (std::size_t k = 1; k < steps.size(); ++k) {
+    EXPECT_GE(steps[k] / steps[k - 1], 2.0);
+    EXPECT_LE(steps[k] / steps[k - 1], 3.0);
+  }
+}
+
+TEST(CompareSweep, DefaultIpStepsAtRealStiffnessArePowersOfThreeBelowTheInterval) {
+  // Real water: c = 1483 m/s, the CFL step is some 3e-6 s, 3000 times below the interval.
+  const std::vector<double> steps = default_ip_steps(3.1e-6, 0.01);
+  const std::vector<double> expected = {1.23e-4, 3.7e-4, 1.11e-3, 3.33e-3, 0.01};
+  ASSERT_EQ(steps.size(), expected.size());
+  for (std::size_t k = 0; k < steps.size(); ++k) EXPECT_DOUBLE_EQ(steps[k], expected[k]) << k;
+}
+
+TEST(CompareSweep, DefaultIpStepsOnANarrowSpan) {
+  EXPECT_EQ(default_ip_steps(0.004, 0.01), (std::vector<double>{0.004, 0.01}));  // span 2.5
+  EXPECT_EQ(default_ip_steps(0.001, 0.01).size(), 4u);                   // span 10: factor 2.15
+  EXPECT_EQ(default_ip_steps(0.02, 0.01), (std::vector<double>{0.01}));  // CFL step above
+}
+
+TEST(CompareSweep, DefaultPlanSweepsBothSolversOverTheirKnobs) {
+  const SweepInputs in = dam_break_inputs();
+  CompareOptions options;
+  const std::vector<PlannedRun> plan = plan_compare(in, options);
+  // IP: 5 steps at tolerance 1e-3, 2 at 1e-2; WCSPH: 3 CFL factors at 2 stiffnesses.
+  ASSERT_EQ(plan.size(), 13u);
+  EXPECT_EQ(count_solver(plan, "ip"), 7);
+  EXPECT_EQ(count_solver(plan, "wcsph"), 6);
+
+  std::set<std::string> names;
+  for (const PlannedRun& r : plan) EXPECT_TRUE(names.insert(r.name).second) << r.name;
+
+  // The reference is the finest IP run at the first tolerance, run first.
+  EXPECT_TRUE(plan[0].reference);
+  EXPECT_EQ(plan[0].solver, "ip");
+  EXPECT_DOUBLE_EQ(plan[0].dt, 1.38e-4);
+  EXPECT_DOUBLE_EQ(plan[0].density_tolerance, 1e-3);
+  int references = 0;
+  for (const PlannedRun& r : plan) references += r.reference;
+  EXPECT_EQ(references, 1);
+
+  // The loose tolerance at the middle step and the next larger one.
+  const std::vector<double> steps = default_ip_steps(in.wcsph_cfl_dt, in.output_interval);
+  EXPECT_DOUBLE_EQ(plan[5].density_tolerance, 1e-2);
+  EXPECT_DOUBLE_EQ(plan[5].dt, steps[2]);
+  EXPECT_DOUBLE_EQ(plan[6].dt, steps[3]);
+  EXPECT_TRUE(has_override(plan[5], "solvers.ip.density_tolerance=0.01"));
+  for (int k = 0; k < 7; ++k) {
+    EXPECT_EQ(plan[k].stiffness, "scene");
+    EXPECT_DOUBLE_EQ(plan[k].bulk_modulus, 1e6);
+  }
+
+  // WCSPH at the scene's stiffness (sound_speed 0: c from kappa), then at c = 10 v_max.
+  const double cfls[] = {0.1, 0.2, 0.4};
+  for (int k = 0; k < 3; ++k) {
+    const PlannedRun& scene = plan[7 + k];
+    EXPECT_EQ(scene.solver, "wcsph");
+    EXPECT_EQ(scene.stiffness, "scene");
+    EXPECT_DOUBLE_EQ(scene.cfl, cfls[k]);
+    EXPECT_DOUBLE_EQ(scene.bulk_modulus, 1e6);
+    EXPECT_TRUE(has_override(scene, "solvers.wcsph.sound_speed=0"));
+    const PlannedRun& artificial = plan[10 + k];
+    EXPECT_EQ(artificial.stiffness, "10 v_max");
+    EXPECT_NEAR(artificial.sound_speed, 10 * in.max_speed, 1e-12);
+    EXPECT_NEAR(artificial.bulk_modulus, 1000 * std::pow(10 * in.max_speed, 2), 1e-6);
+    EXPECT_NE(artificial.series, scene.series);
+  }
+}
+
+TEST(CompareSweep, ExplicitKnobsAndAnExtraReferenceRun) {
+  CompareOptions options;
+  options.dts = {0.004, 0.001, 0.05, 0.001};  // unsorted, a duplicate, one above the interval
+  options.cfls = {0.3};
+  options.tolerances = {1e-4};
+  options.reference_dt = 2.5e-4;
+  const std::vector<PlannedRun> plan = plan_compare(dam_break_inputs(), options);
+  ASSERT_EQ(plan.size(), 1u + 3u + 2u);
+  EXPECT_TRUE(plan[0].reference);
+  EXPECT_DOUBLE_EQ(plan[0].dt, 2.5e-4);
+  EXPECT_DOUBLE_EQ(plan[0].density_tolerance, 1e-4);
+  EXPECT_DOUBLE_EQ(plan[1].dt, 0.001);
+  EXPECT_DOUBLE_EQ(plan[2].dt, 0.004);
+  EXPECT_DOUBLE_EQ(plan[3].dt, 0.01);  // capped at the output interval
+  for (int k = 1; k < 4; ++k) EXPECT_FALSE(plan[k].reference);
+  EXPECT_DOUBLE_EQ(plan[4].cfl, 0.3);
+}
+
+TEST(CompareSweep, WcsphOnlyStillRunsTheIpReference) {
+  CompareOptions options;
+  options.solvers = {"wcsph"};
+  const std::vector<PlannedRun> plan = plan_compare(dam_break_inputs(), options);
+  ASSERT_EQ(plan.size(), 7u);
+  EXPECT_EQ(plan[0].solver, "ip");
+  EXPECT_TRUE(plan[0].reference);
+  EXPECT_DOUBLE_EQ(plan[0].dt, 1.38e-4);
+  EXPECT_EQ(count_solver(plan, "wcsph"), 6);
+}
+
+TEST(CompareSweep, ArtificialStiffnessEqualToTheScenesIsNotRunTwice) {
+  // The elliptical drop: c = 1000 m/s is already 10 times its largest speed, 100 m/s.
+  SweepInputs in = dam_break_inputs();
+  in.bulk_modulus = 1e9;
+  in.sound_speed = 1000;
+  in.max_speed = 100;
+  CompareOptions options;
+  options.solvers = {"wcsph"};
+  EXPECT_EQ(count_solver(plan_compare(in, options), "wcsph"), 3);
+  in.max_speed = 0;  // nothing moves: no artificial sound speed to derive
+  EXPECT_EQ(count_solver(plan_compare(in, options), "wcsph"), 3);
+}
+
+TEST(CompareSweep, RejectsUnknownSolversAndNonPositiveKnobs) {
+  const SweepInputs in = dam_break_inputs();
+  CompareOptions options;
+  options.solvers = {"ip", "sph"};
+  EXPECT_THROW(plan_compare(in, options), std::invalid_argument);
+  options = CompareOptions{};
+  options.solvers = {};
+  EXPECT_THROW(plan_compare(in, options), std::invalid_argument);
+  options = CompareOptions{};
+  options.dts = {0.001, 0};
+  EXPECT_THROW(plan_compare(in, options), std::invalid_argument);
+  options = CompareOptions{};
+  options.cfls = {-0.1};
+  EXPECT_THROW(plan_compare(in, options), std::invalid_argument);
+  options = CompareOptions{};
+  options.tolerances = {0};
+  EXPECT_THROW(plan_compare(in, options), std::invalid_argument);
+}
+
+/// A 2D box of 10 x 10 particles (spacing 0.01 m) at rest in a tank under gravity.
+std::string tiny_tank_scene(double end_time) {
+  return R"({
+  "name": "tiny_tank",
+  "dimension": 2,
+  "particle_spacing": 0.01,
+  "gravity": [0, -9.81],
+  "end_time": )" +
+         std::to_string(end_time) + R"(,
+  "output_interval": 0.01,
+  "fluid": {"rest_density": 1000, "bulk_modulus": 1.0e6},
+  "blocks": [{"shape": "box", "min": [0, 0], "max": [0.1, 0.1]}],
+  "colliders": [{"type": "box", "min": [0, 0], "max": [0.1, 0.15]}],
+  "solvers": {"wcsph": {"cfl": 0.4, "artificial_viscosity": 0.1}, "ip": {"dt": 0.01}},
+  "validation": {"type": "hydrostatic"}
+})";
+}
+
+TEST(CompareSweep, SweepInputsOfATank) {
+  TempFolder folder;
+  const fs::path scene_file = folder.path() / "tank.json";
+  std::ofstream(scene_file) << tiny_tank_scene(0.02);
+  const SweepInputs in = sweep_inputs(load_scene(scene_file.string()));
+  EXPECT_EQ(in.particles, 100);
+  EXPECT_DOUBLE_EQ(in.spacing, 0.01);
+  EXPECT_DOUBLE_EQ(in.support_radius, 0.02);
+  EXPECT_NEAR(in.sound_speed, std::sqrt(1e6 / 1000), 1e-12);
+  // Free fall over the fluid's height: the lattice spans 0.09 m, plus one spacing.
+  EXPECT_NEAR(in.max_speed, std::sqrt(2 * 9.81 * 0.1), 1e-12);
+  EXPECT_NEAR(in.wcsph_cfl_dt, 0.4 * 0.02 / (in.sound_speed + in.max_speed), 1e-15);
+  EXPECT_DOUBLE_EQ(in.output_interval, 0.01);
+  EXPECT_DOUBLE_EQ(in.end_time, 0.02);
+  EXPECT_DOUBLE_EQ(in.density_tolerance, 1e-3);
+}
+
+// --- frames and the reference error ------------------------------------------------------
+
+ParticleFrame frame(double time, std::vector<int> id, std::vector<double> position) {
+  ParticleFrame f;
+  f.time = time;
+  f.id = std::move(id);
+  f.position = std::move(position);
+  return f;
+}
+
+TEST(ComparePositionRms, HandComputedCaseMatchesParticlesById) {
+  // Three particles; the other frame lists them in another order. Particle 0 moved by
+  // (3, 4, 0) (|d|^2 = 25), particle 1 not at all, particle 2 by (0, 0, 1) (|d|^2 = 1).
+  const ParticleFrame a = frame(0.1, {0, 1, 2}, {0, 0, 0, 1, 0, 0, 2, 0, 0});
+  const ParticleFrame b = frame(0.1, {2, 0, 1}, {2, 0, 1, 3, 4, 0, 1, 0, 0});
+  EXPECT_NEAR(position_rms(a, b), std::sqrt(26.0 / 3.0), 1e-14);
+  EXPECT_NEAR(position_rms(b, a), std::sqrt(26.0 / 3.0), 1e-14);
+  EXPECT_EQ(position_rms(a, a), 0.0);
+}
+
+TEST(ComparePositionRms, DifferentParticlesAreAnError) {
+  const ParticleFrame a = frame(0, {0, 1}, {0, 0, 0, 1, 0, 0});
+  EXPECT_THROW(position_rms(a, frame(0, {0}, {0, 0, 0})), std::invalid_argument);
+  EXPECT_THROW(position_rms(a, frame(0, {0, 7}, {0, 0, 0, 1, 0, 0})), std::invalid_argument);
+}
+
+TEST(CompareReferenceError, OverFramesMatchedByTimeAndAtTheEnd) {
+  // Two particles. Reference and run agree at t = 0; at t = 0.1 particle 1 is 0.3 off
+  // (rms^2 = 0.09 / 2), at t = 0.2 both are 0.4 off (rms^2 = 0.16).
+  const std::vector<ParticleFrame> reference = {frame(0.0, {0, 1}, {0, 0, 0, 1, 0, 0}),
+                                                frame(0.1, {0, 1}, {0, 0, 0, 1, 0, 0}),
+                                                frame(0.2, {0, 1}, {0, 0, 0, 1, 0, 0})};
+  const std::vector<ParticleFrame> run = {frame(0.0, {1, 0}, {1, 0, 0, 0, 0, 0}),
+                                          frame(0.1 + 1e-12, {1, 0}, {1.3, 0, 0, 0, 0, 0}),
+                                          frame(0.2, {1, 0}, {1, 0.4, 0, 0, 0.4, 0})};
+  const ReferenceError e = reference_error(run, reference, 0.2, 1e-8);
+  EXPECT_EQ(e.frames_used, 2);  // t = 0 left out
+  EXPECT_NEAR(e.frames, std::sqrt((0.045 + 0.16) / 2), 1e-14);
+  EXPECT_NEAR(e.end, 0.4, 1e-14);
+
+  // A reference that stopped early (over budget): no end-time error, the frames it has.
+  const std::vector<ParticleFrame> early(reference.begin(), reference.begin() + 2);
+  const ReferenceError partial = reference_error(run, early, 0.2, 1e-8);
+  EXPECT_TRUE(std::isnan(partial.end));
+  EXPECT_EQ(partial.frames_used, 1);
+  EXPECT_NEAR(partial.frames, std::sqrt(0.045), 1e-14);
+}
+
+TEST(CompareVtu, Base64DecodesWhatOutputEncodes) {
+  const unsigned char bytes[] = {0, 1, 2, 250, 251, 252, 253};
+  for (std::size_t n = 0; n <= sizeof bytes; ++n) {
+    const std::vector<unsigned char> decoded = base64_decode(base64_encode(bytes, n));
+    EXPECT_EQ(decoded, std::vector<unsigned char>(bytes, bytes + n)) << n;
+  }
+  EXPECT_THROW(base64_decode("AB*C"), std::runtime_error);
+}
+
+TEST(CompareVtu, ReadsTheFramesOutputWrites) {
+  Points<2> x(2, 3), v(2, 3);
+  x << 0.1, -0.25, 3.5, 1e-7, 2.0, 1.0 / 3.0;
+  v.setOnes();
+  const std::vector<int> id = {7, 3, 5};
+  const std::vector<double> rho = {1000, 1001, 999}, p = {0, 1, 2};
+  const ParticleFrame f = parse_vtu_frame(vtu_document<2>(x, v, id, rho, p, 0.125));
+  EXPECT_EQ(f.time, 0.125);
+  EXPECT_EQ(f.id, id);
+  ASSERT_EQ(f.position.size(), 9u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(f.position[3 * i], x(0, i));
+    EXPECT_EQ(f.position[3 * i + 1], x(1, i));
+    EXPECT_EQ(f.position[3 * i + 2], 0.0);
+  }
+  EXPECT_THROW(parse_vtu_frame("<VTKFile type=\"UnstructuredGrid\"></VTKFile>", "x.vtu"),
+               std::runtime_error);
+
+  // A series read back through particles.pvd, in time order.
+  TempFolder folder;
+  FrameSeries series(folder.path());
+  series.write_frame<2>(0.0, x, v, id, rho, p);
+  x(0, 0) += 1;
+  series.write_frame<2>(0.01, x, v, id, rho, p);
+  const std::vector<ParticleFrame> frames = read_frame_series(folder.path());
+  ASSERT_EQ(frames.size(), 2u);
+  EXPECT_EQ(frames[1].time, 0.01);
+  EXPECT_NEAR(position_rms(frames[0], frames[1]), std::sqrt(1.0 / 3.0), 1e-14);
+  EXPECT_TRUE(read_frame_series(folder.path() / "none").empty());
+}
+
+// --- the CSV and Markdown writers --------------------------------------------------------
+
+CompareResult result(const std::string& name, const std::string& solver, const std::string& status,
+                     double wall, double front_error, bool reference, double reference_rms) {
+  CompareResult r;
+  r.run.name = name;
+  r.run.solver = solver;
+  r.run.series = solver == "ip" ? "ip, tol 0.001" : "wcsph, scene stiffness (c = 31.6 m/s)";
+  r.run.stiffness = "scene";
+  r.run.dt = solver == "ip" ? 0.002 : 0;
+  r.run.cfl = solver == "ip" ? std::nan("") : 0.4;
+  r.run.density_tolerance = solver == "ip" ? 1e-3 : std::nan("");
+  r.run.bulk_modulus = 1e6;
+  r.run.sound_speed = 31.6;
+  r.run.reference = reference;
+  r.summary = {{"status", status},
+               {"wall_time_s", wall},
+               {"steps", 100},
+               {"simulated_time", 0.2},
+               {"max_density_error", 0.01},
+               {"mean_density_error", 1e-4},
+               {"penetrations", 0},
+               {"message", status == "ok" ? "" : "stopped, early"},
+               {"metrics", {{"front_rms_error", front_error}, {"front_points", 15}}}};
+  if (solver == "ip") r.summary["newton_iterations_total"] = 300;
+  r.reference.end = reference_rms;
+  r.reference.frames = reference_rms / 2;
+  r.reference.frames_used = 20;
+  return r;
+}
+
+TEST(CompareTables, CsvHasOneRowPerRunAndEveryColumn) {
+  const std::vector<CompareResult> results = {
+      result("ip_a", "ip", "ok", 2.0, 0.10, true, 0.0),
+      result("ip_b", "ip", "ok", 1.0, 0.05, false, 0.002),
+      result("wcsph_a", "wcsph", "over_budget", 9.0, 0.01, false, 0.001)};
+  const CompareTable table = make_compare_table(results, 0.01);
+  const std::string csv = compare_csv(table);
+  const std::vector<std::string> lines = lines_of(csv);
+  ASSERT_EQ(lines.size(), 4u);
+  for (const char* column :
+       {"solver", "dt", "bulk_modulus", "cfl", "density_tolerance", "wall_time_s", "steps",
+        "newton_iterations_total", "front_rms_error", "front_points", "max_density_error",
+        "mean_density_error", "penetrations", "status", "reference_position_rms",
+        "reference_position_rms_per_spacing", "reference_position_rms_frames", "message"})
+    EXPECT_GE(table.column(column), 0) << column;
+  EXPECT_EQ(lines[0].rfind("name,solver,series,", 0), 0u) << lines[0];
+  EXPECT_NE(lines[1].find(",\"ip, tol 0.001\","), std::string::npos) << lines[1];  // quoted
+  EXPECT_NE(lines[2].find(",0.002,0.2,0.001,0.1,20,"), std::string::npos)
+      << lines[2];  // rms, per s
+  EXPECT_NE(lines[3].find(",over_budget,"), std::string::npos);
+  EXPECT_NE(lines[3].find("\"stopped, early\""), std::string::npos);
+  // A run that did not finish has no reference error; WCSPH has no Newton iterations.
+  const auto& wcsph = table.rows[2];
+  EXPECT_EQ(wcsph[table.column("reference_position_rms")].kind, CompareCell::empty);
+  EXPECT_EQ(wcsph[table.column("newton_iterations_total")].kind, CompareCell::empty);
+  EXPECT_EQ(table.rows[1][table.column("newton_iterations_total")].number_value, 300);
+}
+
+TEST(CompareTables, MarkdownMarksTheBestOfEachSolver) {
+  const std::vector<CompareResult> results = {
+      result("ip_ref", "ip", "ok", 5.0, 0.2, true, 0.0),
+      result("ip_fine", "ip", "ok", 2.0, 0.0123, false, 0.004),
+      result("ip_coarse", "ip", "ok", 1.0, 0.0456, false, 0.006),
+      result("wcsph_fast", "wcsph", "ok", 0.5, 0.0789, false, 0.009),
+      result("wcsph_slow", "wcsph", "ok", 0.9, 0.0987, false, 0.008),
+      result("wcsph_stopped", "wcsph", "over_budget", 9.0, 0.001, false, 0.0001)};
+  const CompareTable table = make_compare_table(results, 0.01);
+  const auto best = best_cells(table);
+  const int front = table.column("front_rms_error"), rms = table.column("reference_position_rms");
+  EXPECT_TRUE(best[1][front]);   // ip's lowest front error
+  EXPECT_TRUE(best[3][front]);   // wcsph's, among its finished runs
+  EXPECT_FALSE(best[5][front]);  // over budget: lower, but not a result to mark
+  EXPECT_TRUE(best[1][rms]);     // the reference's own zero does not count
+  EXPECT_FALSE(best[0][rms]);
+  EXPECT_TRUE(best[4][rms]);
+  EXPECT_FALSE(best[1][table.column("wall_time_s")]);  // not an error column
+
+  const std::string md = markdown_table(table);
+  const std::vector<std::string> lines = lines_of(md);
+  ASSERT_EQ(lines.size(), 2u + results.size());
+  EXPECT_NE(lines[3].find("| **0.0123** |"), std::string::npos) << lines[3];
+  EXPECT_NE(lines[5].find("| **0.0789** |"), std::string::npos) << lines[5];
+  EXPECT_NE(lines[7].find("| over budget |"), std::string::npos) << lines[7];
+  EXPECT_EQ(lines[7].find("**"), std::string::npos) << lines[7];
+  EXPECT_EQ(md.find("stopped, early"), std::string::npos);  // messages are notes, not cells
+  EXPECT_NE(text_table(table).find("0.0123*"), std::string::npos);
+}
+
+// --- end to end --------------------------------------------------------------------------
+
+bool python_has_matplotlib() {
+  return std::system("/usr/bin/python3 -c 'import matplotlib' > /dev/null 2>&1") == 0;
+}
+
+TEST(CompareEndToEnd, TinyTankWritesEveryFileWithConsistentNumbers) {
+  TempFolder folder;
+  const fs::path scene_file = folder.path() / "tank.json";
+  std::ofstream(scene_file) << tiny_tank_scene(0.02);
+  CompareOptions options;
+  options.scene_path = scene_file.string();
+  options.out_dir = (folder.path() / "out").string();
+  options.dts = {0.005, 0.01};
+  options.cfls = {0.2, 0.4};
+  options.threads = 1;
+  options.quiet = true;
+  options.budget = 60;
+  std::vector<CompareResult> results;
+  ASSERT_EQ(run_compare(options, &results), 0);
+  // IP: 2 steps + the loose tolerance at the larger; WCSPH: 2 CFL factors x 2 stiffnesses.
+  ASSERT_EQ(results.size(), 7u);
+
+  const fs::path out = options.out_dir;
+  ASSERT_TRUE(fs::exists(out / "compare.csv"));
+  ASSERT_TRUE(fs::exists(out / "compare.md"));
+  if (python_has_matplotlib()) {
+    EXPECT_TRUE(fs::exists(out / "compare.png"));
+  }
+  const std::vector<std::string> lines = lines_of(read_text(out / "compare.csv"));
+  ASSERT_EQ(lines.size(), 1 + results.size());
+  const std::string md = read_text(out / "compare.md");
+  EXPECT_NE(md.find("# Work-precision comparison: tiny_tank"), std::string::npos);
+  EXPECT_NE(md.find("](compare.png)"), std::string::npos);
+
+  for (const CompareResult& r : results) {
+    const fs::path run = out / "runs" / r.run.name;
+    EXPECT_TRUE(fs::exists(run / "summary.json")) << r.run.name;
+    EXPECT_TRUE(fs::exists(run / "steps.csv")) << r.run.name;
+    EXPECT_TRUE(fs::exists(run / "particles.pvd")) << r.run.name;
+    const std::string status = r.summary.value("status", std::string());
+    EXPECT_EQ(status, "ok") << r.run.name << ": " << r.summary.value("message", std::string());
+    EXPECT_NE(md.find("| " + r.run.name + " |"), std::string::npos) << r.run.name;
+    EXPECT_EQ(r.reference.frames_used, 2) << r.run.name;  // t = 0.01 and 0.02
+    EXPECT_TRUE(std::isfinite(r.reference.end)) << r.run.name;
+    const nlohmann::json summary = nlohmann::json::parse(read_text(run / "summary.json"));
+    EXPECT_EQ(summary["solver"], r.run.solver);
+    EXPECT_EQ(summary["threads"], 1);
+    EXPECT_EQ(summary["wall_time_s"], r.summary["wall_time_s"]);
+  }
+  EXPECT_TRUE(results[0].run.reference);
+  EXPECT_EQ(results[0].reference.end, 0.0);
+  EXPECT_EQ(results[0].summary["ip"]["dt"], 0.005);
+  EXPECT_EQ(results[2].summary["ip"]["density_tolerance"], 0.01);
+  EXPECT_DOUBLE_EQ(results[3].summary["wcsph"]["cfl_factor"].get<double>(), 0.2);
+  EXPECT_NEAR(results[5].summary["wcsph"]["sound_speed"].get<double>(),
+              10 * std::sqrt(2 * 9.81 * 0.1), 1e-9);
+
+  // Each CSV row: its name and status, and the summary's step count.
+  const CompareTable table = make_compare_table(results, 0.01);
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    EXPECT_EQ(lines[k + 1].rfind(results[k].run.name + ",", 0), 0u) << lines[k + 1];
+    EXPECT_NE(lines[k + 1].find(",ok,"), std::string::npos) << lines[k + 1];
+    EXPECT_EQ(table.rows[k][table.column("steps")].number_value,
+              results[k].summary["steps"].get<double>());
+  }
+}
+
+TEST(CompareEndToEnd, RunsOverBudgetAreReportedNotRun) {
+  TempFolder folder;
+  const fs::path scene_file = folder.path() / "tank.json";
+  std::ofstream(scene_file) << tiny_tank_scene(0.5);
+  CompareOptions options;
+  options.scene_path = scene_file.string();
+  options.out_dir = (folder.path() / "out").string();
+  options.solvers = {"wcsph"};
+  options.cfls = {0.4};
+  options.threads = 1;
+  options.quiet = true;
+  options.plot = false;
+  options.budget = 1e-9;  // every run stops after its first step
+  std::vector<CompareResult> results;
+  ASSERT_EQ(run_compare(options, &results), 0);
+  ASSERT_EQ(results.size(), 3u);  // the IP reference and WCSPH at two stiffnesses
+  for (const CompareResult& r : results)
+    EXPECT_EQ(r.summary["status"], "over_budget") << r.run.name;
+  const std::string md = read_text(fs::path(options.out_dir) / "compare.md");
+  EXPECT_NE(md.find("| over budget |"), std::string::npos);
+  EXPECT_NE(md.find("Runs that did not finish"), std::string::npos);
+  EXPECT_FALSE(fs::exists(fs::path(options.out_dir) / "compare.png"));
+  EXPECT_EQ(lines_of(read_text(fs::path(options.out_dir) / "compare.csv")).size(), 4u);
+}
+
+TEST(CompareEndToEnd, BadInputThrowsBeforeAnyRun) {
+  TempFolder folder;
+  CompareOptions options;
+  options.scene_path = (folder.path() / "missing.json").string();
+  options.out_dir = (folder.path() / "out").string();
+  EXPECT_THROW(run_compare(options), SceneError);
+  EXPECT_FALSE(fs::exists(options.out_dir));
+  const fs::path scene_file = folder.path() / "tank.json";
+  std::ofstream(scene_file) << tiny_tank_scene(0.02);
+  options.scene_path = scene_file.string();
+  options.solvers = {"sph"};
+  EXPECT_THROW(run_compare(options), std::invalid_argument);
+  EXPECT_FALSE(fs::exists(options.out_dir));
+}
+
+}  // namespace
+}  // namespace ipsph
