@@ -379,13 +379,15 @@ class SceneParser {
   void parse_wcsph(const json& value, WcsphSettings& settings) const {
     const ObjectReader reader(
         value, "solvers.wcsph", file_,
-        {"cfl", "sound_speed", "artificial_viscosity", "xsph", "max_density_error", "max_dt"});
+        {"cfl", "sound_speed", "artificial_viscosity", "xsph", "max_density_error", "max_dt",
+         "clamp_pressure"});
     reader.number("cfl", settings.cfl, Bound::positive);
     reader.number("sound_speed", settings.sound_speed, Bound::non_negative);
     reader.number("artificial_viscosity", settings.artificial_viscosity, Bound::non_negative);
     reader.number("xsph", settings.xsph, Bound::non_negative);
     reader.number("max_density_error", settings.max_density_error, Bound::positive);
     reader.number("max_dt", settings.max_dt, Bound::non_negative);
+    reader.boolean("clamp_pressure", settings.clamp_pressure);
   }
 
   void parse_ip(const json& value, IpSettings& settings) const {

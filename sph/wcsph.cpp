@@ -44,7 +44,9 @@ void TimeStepWcsph<Dim>::compute_density_and_pressure(double t) {
   pressure_.resize(density_.size());
   const double rho0 = world_.rest_density;
   for (size_t i = 0; i < density_.size(); ++i)
-    pressure_[i] = std::max(0.0, tait_stiffness_ * (std::pow(density_[i] / rho0, gamma) - 1.0));
+    pressure_[i] = tait_stiffness_ * (std::pow(density_[i] / rho0, gamma) - 1.0);
+  if (settings_.clamp_pressure)
+    for (double& p : pressure_) p = std::max(0.0, p);
 }
 
 template <int Dim>

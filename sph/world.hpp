@@ -18,6 +18,7 @@ struct WcsphSettings {
   double xsph = 0.0;                   // XSPH epsilon
   double max_density_error = 0.5;      // a run above this compression stops as failed
   double max_dt = 0;                   // optional cap on the step (0: the output interval)
+  bool clamp_pressure = true;          // p >= 0 (no tension); off for closed drops
 };
 
 template <int Dim>
