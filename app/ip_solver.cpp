@@ -143,7 +143,9 @@ class IpSolver : public Solver<Dim> {
     newton_.settings().step_tolerance = settings_.velocity_tolerance * speed_scale * dt;
 
     // Start from the feasible point nearest the prediction along x^n -> x_tilde.
-    const Points<Dim> toward = potential_.prediction() - x_old;
+    const Points<Dim> toward = (settings_.start_point == "inertial"
+                                    ? Points<Dim>(x_old + dt * velocity)
+                                    : potential_.prediction()) - x_old;
     const double alpha = std::min(1.0, 0.9 * potential_.max_step(x_old, toward));
     Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(x_old.data(), x_old.size());
     x += alpha * Eigen::Map<const Eigen::VectorXd>(toward.data(), toward.size());

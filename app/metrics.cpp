@@ -171,7 +171,8 @@ std::string find_reference_data(const std::string& file_name) {
     folders.emplace_back(env);
 #ifdef IPSPH_SOURCE_DIR
   folders.push_back(fs::path(IPSPH_SOURCE_DIR) / ".." / "shared" / "data");
-  folders.push_back(fs::path(IPSPH_SOURCE_DIR) / "data");
+  // A copy shipped with the project (same files, same sources cited in their headers).
+  folders.push_back(fs::path(IPSPH_SOURCE_DIR) / "scenes" / "data");
 #endif
   folders.emplace_back("data");
   folders.push_back(fs::path("..") / "shared" / "data");

@@ -40,7 +40,8 @@ MartinMoyceReference load_martin_moyce(const std::string& path);
 EllipticalDropReference load_elliptical_drop(const std::string& path);
 
 /// Path of a verification data file, searched in order in: $IPSPH_DATA_DIR,
-/// <source dir>/../shared/data, <source dir>/data, ./data, ../shared/data (the source dir is
+/// <source dir>/../shared/data, <source dir>/scenes/data (the project's copy), ./data,
+/// ../shared/data (the source dir is
 /// the compile definition IPSPH_SOURCE_DIR). Throws std::runtime_error listing the places
 /// searched if it is in none.
 std::string find_reference_data(const std::string& file_name);

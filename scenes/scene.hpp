@@ -40,6 +40,7 @@ struct IpSettings {
   double dt = 0.002;                   // fixed step, s
   std::string hessian = "gauss_newton";  // "gauss_newton" or "projected"
   std::string linear = "schur";        // "schur" or "full"
+  std::string start_point = "inertial";  // Newton's start: "inertial" x^n + h v^n or "prediction" x^n + h v^n + h^2 g
   std::string minimizer = "newton";    // "newton" (projected Newton) or "lbfgs" (NLopt, comparison)
   bool compression_only = true;        // clamp (J - 1) at 0 from above
   double active_margin = 0.01;         // keep the Gauss-Newton term for J < 1 + margin

@@ -395,11 +395,12 @@ class SceneParser {
         value, "solvers.ip", file_,
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
-         "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set", "neighbor_skin", "minimizer"});
+         "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set", "neighbor_skin", "minimizer", "start_point"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, {"gauss_newton", "lumped", "projected"});
     reader.choice("linear", settings.linear, {"schur", "full"});
     reader.choice("minimizer", settings.minimizer, {"newton", "lbfgs"});
+    reader.choice("start_point", settings.start_point, {"prediction", "inertial"});
     reader.boolean("compression_only", settings.compression_only);
     reader.boolean("monotone_active_set", settings.monotone_active_set);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
