@@ -10,7 +10,7 @@ namespace ipsph {
 
 struct RunOptions {
   std::string scene_path;
-  std::string solver = "wcsph";
+  std::string solver = "ip";
   std::string out_dir = "out";
   double end_time = 0;                 // > 0 overrides the scene
   double dt = 0;                       // > 0 fixes the step
