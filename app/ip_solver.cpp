@@ -80,6 +80,7 @@ PotentialSettings potential_settings(const Scene& scene) {
   p.bulk.bulk_modulus = scene.fluid.bulk_modulus;
   p.bulk.compression_only = scene.ip.compression_only;
   p.bulk.active_margin = scene.ip.active_margin;
+  p.bulk.boundary_energy = scene.ip.boundary_energy;
   p.hessian_mode = hessian_mode(scene.ip.hessian);
   p.barrier_distance = scene.ip.barrier_distance;
   p.barrier_stiffness = scene.ip.barrier_stiffness;
@@ -207,6 +208,7 @@ class IpSolver : public Solver<Dim> {
       const auto& rho = problem_.linearization_density();
       for (size_t k = 0; k < rows.size() && k < static_cast<size_t>(report.multipliers.size()); ++k) {
         const int i = rows[k];
+        if (i < 0) continue;  // a boundary sample's row
         pressure_[i] = potential_.bulk().pressure(rho[i], world_.rest_density) - report.multipliers[k] / h2v;
       }
     }

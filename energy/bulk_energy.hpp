@@ -1,6 +1,7 @@
 #pragma once
 // Bulk (incompressibility) energy, DESIGN §1:
 //   Psi = sum_i V0 (kappa / 2) e_i^2,   e_i = J_i - 1 (or min(J_i - 1, 0), compression only),
+//   plus the same for boundary samples near the fluid (see BulkSettings::boundary_energy),
 //   J_i = rho0 / rho_i with the SPH density of sph/density.hpp (boundary samples included).
 // Derivatives, with dJ_i = -(rho0 / rho_i^2) d rho_i:
 //   grad Psi_i = V0 kappa e_i dJ_i,
@@ -20,6 +21,11 @@ struct BulkSettings {
   double bulk_modulus = 2.2e9;   // kappa, Pa
   bool compression_only = true;  // e = min(J - 1, 0)
   double active_margin = 0.01;   // rank-one term also for J < 1 + margin
+  // Boundary samples carry the same energy, V_b (kappa / 2) e_b^2 with rho_b from the fluid
+  // and the samples around them. Without it a wall pushes with a_k only instead of the pair
+  // form (a_k + a_b) of fluid-fluid neighbours: half the force of pressure mirroring, so the
+  // layer at the wall compresses twice as much (measured: floor force 0.49 of the weight).
+  bool boundary_energy = true;
 };
 
 template <int Dim>
@@ -52,6 +58,8 @@ class BulkEnergy : public EnergyTerm<Dim> {
  private:
   void add_lumped_pair_blocks(const ParticleState<Dim>& state, double weight,
                               HessianParts<Dim>& parts) const;
+  bool samples_carry_energy(const ParticleState<Dim>& state) const;
+  std::vector<double> sample_pair_coefficients(const ParticleState<Dim>& state, double weight) const;
   BulkSettings settings_;
   const std::vector<char>* sticky_ = nullptr;
 };

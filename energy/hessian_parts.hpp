@@ -17,7 +17,7 @@ struct HessianParts {
   std::vector<Mat<Dim>> blocks;                       // N blocks
   Eigen::SparseMatrix<double, Eigen::RowMajor> rows;  // m by Dim N
   Eigen::VectorXd weights;                            // m
-  std::vector<int> row_particle;                      // m: the particle each row belongs to
+  std::vector<int> row_particle;                      // m: particle of each row; -1 - b: sample b
   std::vector<Eigen::Triplet<double>> extra;          // Dim N square, symmetric
 
   void reset(int particles) {

@@ -97,7 +97,8 @@ void IncrementalPotential<Dim>::hessian(const Points<Dim>& x, HessianParts<Dim>&
   bulk_->add_hessian(s, h2, settings_.hessian_mode, parts);
   for (const auto& b : barriers_) b->add_hessian(s, h2, settings_.hessian_mode, parts);
   if (settings_.monotone_active_set)
-    for (int i : parts.row_particle) sticky_rows_[i] = 1;
+    for (int i : parts.row_particle)
+      if (i >= 0) sticky_rows_[i] = 1;  // sample rows (negative) are not sticky
   assembly_seconds_ += seconds_since(start);
 }
 

@@ -47,14 +47,23 @@ class ParticleState {
       built_at_ = x;
       lists_valid_ = true;
       ++rebuilds;
+      if (has_boundary()) transpose_boundary_lists();
     }
     compute_density(world_->kernel, position, world_->fluid.mass, fluid_neighbors,
                     boundary(), has_boundary() ? &boundary_neighbors : nullptr,
                     world_->rest_density, density);
+    if (has_boundary()) compute_sample_density();
     neighbor_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     valid = true;
   }
+
+  /// Density of every boundary sample that has fluid neighbours (0 for the others): its
+  /// share from the other samples (fixed, computed once) plus sum_k m W(x_b - x_k). With the
+  /// lattice-continuation volumes the first sample layer has exactly rho0 at rest.
+  std::vector<double> sample_density;
+  /// Fluid neighbours of every boundary sample (the transpose of boundary_neighbors).
+  NeighborList sample_neighbors;
 
   /// Skin of the Verlet lists in metres (0: exact lists rebuilt at every update).
   void set_skin(double skin) {
@@ -80,6 +89,49 @@ class ParticleState {
   long rebuilds = 0;             // neighbour-list builds
 
  private:
+  void transpose_boundary_lists() {
+    const int samples = boundary().size();
+    sample_neighbors.offset.assign(samples + 1, 0);
+    for (int j : boundary_neighbors.index) ++sample_neighbors.offset[j + 1];
+    for (int b = 0; b < samples; ++b) sample_neighbors.offset[b + 1] += sample_neighbors.offset[b];
+    sample_neighbors.index.resize(boundary_neighbors.index.size());
+    std::vector<int> fill(sample_neighbors.offset.begin(), sample_neighbors.offset.end() - 1);
+    for (int k = 0; k < boundary_neighbors.size(); ++k)
+      boundary_neighbors.for_each(k, [&](int b) { sample_neighbors.index[fill[b]++] = k; });
+  }
+
+  void compute_sample_density() {
+    const BoundarySamples<Dim>& samples = boundary();
+    const int count = samples.size();
+    const Kernel<Dim>& kernel = world_->kernel;
+    const double rho0 = world_->rest_density;
+    if (static_cast<int>(sample_self_density_.size()) != count) {
+      // The samples' own share: fixed, since each collider's samples move rigidly together.
+      CellGrid<Dim> grid;
+      grid.build(samples.position, world_->support_radius());
+      const NeighborList list = grid.query(samples.position, false);
+      sample_self_density_.assign(count, 0.0);
+      for (int b = 0; b < count; ++b)
+        list.for_each(b, [&](int c) {
+          if (samples.collider[c] == samples.collider[b])
+            sample_self_density_[b] +=
+                rho0 * samples.volume[c] * kernel.value(samples.position.col(b) - samples.position.col(c));
+        });
+    }
+    sample_density.assign(count, 0.0);
+    const double m = world_->fluid.mass;
+#pragma omp parallel for schedule(static)
+    for (int b = 0; b < count; ++b) {
+      if (sample_neighbors.count(b) == 0) continue;
+      double rho = sample_self_density_[b];
+      sample_neighbors.for_each(b, [&](int k) {
+        rho += m * kernel.value(samples.position.col(b) - position.col(k));
+      });
+      sample_density[b] = rho;
+    }
+  }
+
+  std::vector<double> sample_self_density_;
   const World<Dim>* world_;
   CellGrid<Dim> grid_, boundary_grid_;
   double skin_ = 0, boundary_radius_ = -1;

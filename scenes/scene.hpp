@@ -44,6 +44,7 @@ struct IpSettings {
   std::string minimizer = "newton";    // "newton" (projected Newton) or "lbfgs" (NLopt, comparison)
   bool compression_only = true;        // clamp (J - 1) at 0 from above
   double active_margin = 0.01;         // keep the Gauss-Newton term for J < 1 + margin
+  bool boundary_energy = true;         // boundary samples carry the bulk energy too
   bool monotone_active_set = true;     // a bulk row, once in a step's Hessian, stays for the step
   double neighbor_skin = 0;            // Verlet-list skin as a fraction of r_s (0: exact lists)
   double velocity_tolerance = 0.01;    // fraction of max(h|g|, characteristic speed)

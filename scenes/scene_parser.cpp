@@ -395,7 +395,7 @@ class SceneParser {
         value, "solvers.ip", file_,
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
-         "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set", "neighbor_skin", "minimizer", "start_point"});
+         "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set", "neighbor_skin", "minimizer", "start_point", "boundary_energy"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, {"gauss_newton", "lumped", "projected"});
     reader.choice("linear", settings.linear, {"schur", "full"});
@@ -403,6 +403,7 @@ class SceneParser {
     reader.choice("start_point", settings.start_point, {"prediction", "inertial"});
     reader.boolean("compression_only", settings.compression_only);
     reader.boolean("monotone_active_set", settings.monotone_active_set);
+    reader.boolean("boundary_energy", settings.boundary_energy);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
     reader.number("velocity_tolerance", settings.velocity_tolerance, Bound::positive);
     reader.number("density_tolerance", settings.density_tolerance, Bound::positive);
