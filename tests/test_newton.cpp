@@ -1,0 +1,727 @@
+// Projected Newton on the incremental potential (DESIGN §2, §2b):
+//  (a) the full and the Schur (Woodbury) Newton steps agree to round-off, multipliers too;
+//  (b) every accepted iteration strictly lowers E, no iterate is infeasible, and the gradient
+//      falls far below its start at convergence, on random feasible states;
+//  (c) a particle at rest without gravity (and a calibrated lattice at rest) stays at rest;
+//  (d) the barrier keeps a particle thrown at a wall at huge speed strictly inside;
+//  (e) the line search's feasible-step bound: Collider::max_step against a bisection on the
+//      distance, for box, sphere and half-space.
+
+#include <gtest/gtest.h>
+
+#include <tuple>
+#include <omp.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <random>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "app/solver.hpp"
+#include "energy/incremental_potential.hpp"
+#include "optim/linear_solver.hpp"
+#include "optim/projected_newton.hpp"
+#include "scenes/build_world.hpp"
+#include "sph/sampling.hpp"
+
+namespace ipsph {
+namespace {
+
+bool verbose() { return std::getenv("IPSPH_TEST_VERBOSE") != nullptr; }
+
+template <int Dim>
+Eigen::Map<const Points<Dim>> as_points(const Eigen::VectorXd& x) {
+  return Eigen::Map<const Points<Dim>>(x.data(), Dim, x.size() / Dim);
+}
+template <int Dim>
+Eigen::VectorXd flat(const Points<Dim>& x) {
+  return Eigen::Map<const Eigen::VectorXd>(x.data(), x.size());
+}
+
+/// The incremental potential as an optim Problem (the test's own adapter; the solver's is
+/// private to app/ip_solver.cpp). It also records every iterate Newton linearizes at and
+/// checks that it is feasible: E finite and every particle strictly inside every collider.
+template <int Dim>
+class ObservedProblem : public Problem {
+ public:
+  explicit ObservedProblem(IncrementalPotential<Dim>& potential) : potential_(potential) {}
+
+  double value(const Eigen::VectorXd& x) override { return potential_.value(as_points<Dim>(x)); }
+  void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    // Newton asks for the gradient at the start point and at every accepted iterate.
+    const Points<Dim> points = as_points<Dim>(x);
+    iterate_energies.push_back(potential_.value(points));
+    iterate_distances.push_back(potential_.min_boundary_distance(points));
+    potential_.gradient(points, g);
+    gradient_norms.push_back(g.norm());
+  }
+  void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
+    to_structured<Dim>(potential_, as_points<Dim>(x), parts_, h);
+  }
+  double max_step(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
+    return potential_.max_step(as_points<Dim>(x), as_points<Dim>(p));
+  }
+
+  template <int D>
+  static void to_structured(IncrementalPotential<D>& potential, const Points<D>& x,
+                            HessianParts<D>& parts, StructuredHessian& h) {
+    potential.hessian(x, parts);
+    const int n = static_cast<int>(parts.blocks.size());
+    h.block_size = D;
+    h.blocks.resize(D, D * n);
+    for (int i = 0; i < n; ++i) h.blocks.template middleCols<D>(D * i) = parts.blocks[i];
+    h.rows = parts.rows;
+    h.weights = parts.weights;
+    if (!parts.extra.empty()) {
+      h.extra.resize(D * n, D * n);
+      h.extra.setFromTriplets(parts.extra.begin(), parts.extra.end());
+    } else {
+      h.extra.resize(0, 0);
+    }
+  }
+
+  std::vector<double> iterate_energies, iterate_distances, gradient_norms;
+
+ private:
+  IncrementalPotential<Dim>& potential_;
+  HessianParts<Dim> parts_;
+};
+
+/// A box tank [0, cells s]^Dim with two layers of boundary samples, cubic spline r_s = 2 s.
+template <int Dim>
+World<Dim> make_tank_world(double spacing, int cells, double bulk_modulus) {
+  World<Dim> world;
+  world.spacing = spacing;
+  world.kernel = Kernel<Dim>(KernelType::cubic_spline, 2 * spacing);
+  world.rest_density = 1000;
+  world.bulk_modulus = bulk_modulus;
+  world.fluid.mass = world.rest_density / lattice_kernel_sum(world.kernel, spacing);
+  world.fluid.rest_volume = world.fluid.mass / world.rest_density;
+  Collider<Dim> box;
+  box.type = ColliderType::box_container;
+  box.min = Vec<Dim>::Zero();
+  box.max = Vec<Dim>::Constant(cells * spacing);
+  world.colliders.push_back(box);
+  const std::vector<Vec<Dim>> samples = sample_box_container<Dim>(box.min, box.max, spacing, 2);
+  world.boundary.position.resize(Dim, static_cast<int>(samples.size()));
+  for (size_t b = 0; b < samples.size(); ++b) world.boundary.position.col(b) = samples[b];
+  world.boundary.volume.assign(samples.size(), world.fluid.rest_volume);
+  world.boundary.collider.assign(samples.size(), 0);
+  return world;
+}
+
+/// A lattice block of counts[d] particles (spacing compression * s) in the tank's lower
+/// corner, jittered by +-jitter s; feasible (every particle at least 0.25 s from the walls).
+template <int Dim>
+Points<Dim> corner_block(double spacing, const std::vector<int>& counts, double compression,
+                         double jitter, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-jitter, jitter);
+  int n = 1;
+  for (int d = 0; d < Dim; ++d) n *= counts[d];
+  Points<Dim> x(Dim, n);
+  for (int k = 0; k < n; ++k) {
+    int rest = k;
+    for (int d = 0; d < Dim; ++d) {
+      const int idx = rest % counts[d];
+      rest /= counts[d];
+      x(d, k) = spacing * std::max(0.25, compression * (idx + 0.5) + u(rng));
+    }
+  }
+  return x;
+}
+
+template <class T>
+class Newton : public ::testing::Test {
+ protected:
+  // Small problems: one thread (OpenMP regions on tiny loops only cost time under load).
+  void SetUp() override {
+    threads_ = omp_get_max_threads();
+    omp_set_num_threads(1);
+  }
+  void TearDown() override { omp_set_num_threads(threads_); }
+
+ private:
+  int threads_ = 1;
+};
+using Dimensions = ::testing::Types<std::integral_constant<int, 2>, std::integral_constant<int, 3>>;
+class DimensionName {
+ public:
+  template <class T>
+  static std::string GetName(int) {
+    return std::to_string(T::value) + "d";
+  }
+};
+TYPED_TEST_SUITE(Newton, Dimensions, DimensionName);
+
+std::vector<int> block_counts(int dim) {
+  return dim == 2 ? std::vector<int>{7, 6} : std::vector<int>{4, 4, 3};
+}
+
+// ---------------------------------------------------------------------------------------------
+// (a) Full and Schur steps.
+
+template <int Dim>
+void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
+                              HessianMode mode = HessianMode::gauss_newton) {
+  const double s = 0.01;
+  World<Dim> world = make_tank_world<Dim>(s, 8, bulk_modulus);
+  world.gravity = Vec<Dim>::Zero();
+  world.gravity[1] = -9.81;
+  // Compressed and jittered, the lowest layers inside d_hat = s/2 of the walls.
+  const Points<Dim> x = corner_block<Dim>(s, block_counts(Dim), 0.93, 0.1, 7);
+  world.fluid.position = x;
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  Points<Dim> v(Dim, x.cols());
+  for (int i = 0; i < v.size(); ++i) v.data()[i] = u(rng);
+  world.fluid.velocity = v;
+
+  PotentialSettings settings;
+  settings.bulk.bulk_modulus = bulk_modulus;
+  settings.hessian_mode = mode;
+  IncrementalPotential<Dim> potential(world, settings);
+  potential.begin_step(x, v, dt, dt);
+  HessianParts<Dim> parts;
+  StructuredHessian h;
+  ObservedProblem<Dim>::to_structured(potential, x, parts, h);
+  Eigen::VectorXd g;
+  potential.gradient(x, g);
+  const Eigen::VectorXd rhs = -g;
+
+  // The case has what it should: active rows, and barrier blocks beyond the mass.
+  ASSERT_GT(h.rows.rows(), 5);
+  ASSERT_FALSE(h.has_extra());
+  int barrier_blocks = 0;
+  for (int i = 0; i < h.size() / Dim; ++i) {
+    const Eigen::MatrixXd block = h.blocks.middleCols(Dim * i, Dim);
+    barrier_blocks += (block - world.fluid.mass * Eigen::MatrixXd::Identity(Dim, Dim)).norm() >
+                      1e-6 * world.fluid.mass;
+  }
+  ASSERT_GE(barrier_blocks, 3);
+
+  FullCholeskyStep full;
+  SchurCholeskyStep schur;
+  LinearSolveTimings timings;
+  Eigen::VectorXd lambda_full, lambda_schur;
+  const Eigen::VectorXd p_full = full.solve(h, rhs, &lambda_full, timings);
+  const Eigen::VectorXd p_schur = schur.solve(h, rhs, &lambda_schur, timings);
+  ASSERT_EQ(lambda_full.size(), h.rows.rows());
+  ASSERT_EQ(lambda_schur.size(), h.rows.rows());
+  ASSERT_GT(p_full.lpNorm<Eigen::Infinity>(), 0.0);
+  ASSERT_GT(lambda_full.lpNorm<Eigen::Infinity>(), 0.0);
+
+  const double step_difference =
+      (p_full - p_schur).lpNorm<Eigen::Infinity>() / p_full.lpNorm<Eigen::Infinity>();
+  const double multiplier_difference = (lambda_full - lambda_schur).lpNorm<Eigen::Infinity>() /
+                                       lambda_full.lpNorm<Eigen::Infinity>();
+  // Both solve H p = rhs.
+  const Eigen::SparseMatrix<double> H = assemble_hessian(h);
+  const double residual_full = (H * p_full - rhs).norm() / rhs.norm();
+  const double residual_schur = (H * p_schur - rhs).norm() / rhs.norm();
+  if (verbose())
+    std::printf(
+        "  kappa %.1e: rows %ld, step diff %.2e, multiplier diff %.2e, residuals %.1e %.1e\n",
+        bulk_modulus, static_cast<long>(h.rows.rows()), step_difference, multiplier_difference,
+        residual_full, residual_schur);
+  EXPECT_LT(step_difference, tolerance);
+  EXPECT_LT(multiplier_difference, tolerance);
+  EXPECT_LT(residual_full, tolerance);
+  EXPECT_LT(residual_schur, tolerance);
+  // lambda = W R p (the definition of the multipliers).
+  const Eigen::VectorXd lambda_def = h.weights.cwiseProduct(h.rows * p_schur);
+  EXPECT_LT((lambda_def - lambda_schur).lpNorm<Eigen::Infinity>(),
+            tolerance * lambda_schur.lpNorm<Eigen::Infinity>());
+
+  // The Schur path needs H = B + R^T W R: with the projected pair blocks it refuses.
+  PotentialSettings projected = settings;
+  projected.hessian_mode = HessianMode::projected;
+  IncrementalPotential<Dim> with_pairs(world, projected);
+  with_pairs.begin_step(x, v, dt, dt);
+  StructuredHessian h2;
+  ObservedProblem<Dim>::to_structured(with_pairs, x, parts, h2);
+  ASSERT_TRUE(h2.has_extra());
+  EXPECT_THROW(schur.solve(h2, rhs, nullptr, timings), std::invalid_argument);
+}
+
+TYPED_TEST(Newton, FullAndSchurStepsAgree) {
+  check_full_against_schur<TypeParam::value>(1e6, 0.005, 1e-9);
+}
+TYPED_TEST(Newton, FullAndSchurStepsAgreeLumped) {
+  // The lumped model puts the projected pair blocks on the diagonal blocks: still B + R^T W R.
+  check_full_against_schur<TypeParam::value>(1e6, 0.005, 1e-9, HessianMode::lumped);
+}
+TYPED_TEST(Newton, FullAndSchurStepsAgreeAtRealStiffness) {
+  // kappa = 2.2 GPa: H = M + h^2 kappa (...) has a condition number ~1e6-1e7; both are
+  // backward stable, so they agree to ~cond * eps.
+  check_full_against_schur<TypeParam::value>(2.2e9, 0.005, 1e-8);
+}
+
+// ---------------------------------------------------------------------------------------------
+// (b) Energy decrease, feasibility, and what "converged" means.
+
+struct DescentCase {
+  double bulk_modulus;
+  HessianMode mode;
+  std::string linear;
+  double speed;  // amplitude of the random initial velocities, m/s
+  unsigned seed;
+  double active_margin = 0.01;     // the solver's defaults unless a test says otherwise
+  bool monotone_active_set = true;
+};
+
+/// One implicit Euler step of a random feasible state -- a jittered, slightly compressed block
+/// in the corner of a box tank with walls and gravity, random velocities -- minimized by
+/// projected Newton from the start the IP solver takes.
+template <int Dim>
+struct DescentRun {
+  explicit DescentRun(const DescentCase& c)
+      : world(make_tank_world<Dim>(spacing, 10, c.bulk_modulus)) {
+    world.gravity = Vec<Dim>::Zero();
+    world.gravity[1] = -9.81;
+    x_n = corner_block<Dim>(spacing, block_counts(Dim), 0.97, 0.15, c.seed);
+    std::mt19937 rng(c.seed + 1000);
+    std::uniform_real_distribution<double> u(-c.speed, c.speed);
+    v_n.resize(Dim, x_n.cols());
+    for (int i = 0; i < v_n.size(); ++i) v_n.data()[i] = u(rng);
+    world.fluid.position = x_n;
+    world.fluid.velocity = v_n;
+    settings.bulk.bulk_modulus = c.bulk_modulus;
+    settings.hessian_mode = c.mode;
+    settings.bulk.active_margin = c.active_margin;
+    settings.monotone_active_set = c.monotone_active_set;
+    potential = std::make_unique<IncrementalPotential<Dim>>(world, settings);
+    potential->begin_step(x_n, v_n, dt, dt);
+    // The start the IP solver takes (solvers.ip.start_point "inertial"): toward x^n + h v^n,
+    // within 0.9 of the feasible step.
+    const Points<Dim> toward = dt * v_n;
+    const double alpha = std::min(1.0, 0.9 * potential->max_step(x_n, toward));
+    x = flat<Dim>(x_n) + alpha * flat<Dim>(toward);
+  }
+
+  NewtonReport minimize(const std::string& linear, double step_tolerance,
+                        ObservedProblem<Dim>& problem) {
+    NewtonSettings newton_settings;
+    newton_settings.record_energies = true;
+    newton_settings.step_tolerance = step_tolerance;
+    newton_settings.max_iterations = 100;
+    ProjectedNewton newton(newton_settings, make_newton_step_solver(linear));
+    return newton.minimize(problem, x);
+  }
+
+  /// The minimizer of the same E, found from x to round-off by Newton with a model that adds
+  /// no curvature the energy lacks (rows only for compressed particles: no active margin, no
+  /// monotone active set), which converges superlinearly here. Empty if that fails.
+  Eigen::VectorXd reference_minimizer() {
+    PotentialSettings honest = settings;
+    honest.hessian_mode = HessianMode::gauss_newton;
+    honest.bulk.active_margin = 0;
+    honest.monotone_active_set = false;
+    IncrementalPotential<Dim> reference(world, honest);
+    reference.begin_step(x_n, v_n, dt, dt);
+    ObservedProblem<Dim> problem(reference);
+    NewtonSettings newton_settings;
+    newton_settings.step_tolerance = 1e-7 * spacing;
+    newton_settings.max_iterations = 200;
+    ProjectedNewton newton(newton_settings, make_newton_step_solver("full"));
+    Eigen::VectorXd y = x;
+    const NewtonReport report = newton.minimize(problem, y);
+    if (!report.converged) return Eigen::VectorXd();
+    return y;
+  }
+
+  static constexpr double spacing = 0.01, dt = 0.005;
+  World<Dim> world;
+  Points<Dim> x_n, v_n;
+  PotentialSettings settings;
+  std::unique_ptr<IncrementalPotential<Dim>> potential;
+  Eigen::VectorXd x;
+};
+
+template <int Dim>
+void check_descent(const DescentCase& c) {
+  SCOPED_TRACE("kappa " + std::to_string(c.bulk_modulus) + " seed " + std::to_string(c.seed) +
+               " linear " + c.linear);
+  DescentRun<Dim> run(c);
+  IncrementalPotential<Dim>& potential = *run.potential;
+  ObservedProblem<Dim> problem(potential);
+  // A tight tolerance (0.1 mm/s): many iterations, each of which must lower E.
+  const NewtonReport report = run.minimize(c.linear, 1e-4 * run.dt, problem);
+  const Eigen::VectorXd& x = run.x;
+
+  // Every accepted iteration strictly lowers E.
+  ASSERT_GE(report.energies.size(), 2u) << "no iteration accepted";
+  EXPECT_GE(report.energies.size(), 4u);
+  for (size_t k = 1; k < report.energies.size(); ++k)
+    EXPECT_LT(report.energies[k], report.energies[k - 1]) << "iteration " << k;
+  EXPECT_EQ(report.energy_increase_events, 0);
+  EXPECT_DOUBLE_EQ(report.final_energy, report.energies.back());
+  EXPECT_DOUBLE_EQ(potential.value(as_points<Dim>(x)), report.final_energy);
+  // Every iterate feasible: the ones Newton linearized at, and the result.
+  ASSERT_FALSE(problem.iterate_energies.empty());
+  for (size_t k = 0; k < problem.iterate_energies.size(); ++k) {
+    EXPECT_TRUE(std::isfinite(problem.iterate_energies[k])) << "iterate " << k;
+    EXPECT_GT(problem.iterate_distances[k], 0.0) << "iterate " << k;
+  }
+  EXPECT_TRUE(std::isfinite(report.final_energy));
+  EXPECT_GT(potential.min_boundary_distance(as_points<Dim>(x)), 0.0);
+  // The recorded energies are the iterates' energies, in order.
+  for (size_t k = 0; k < std::min(problem.iterate_energies.size(), report.energies.size()); ++k)
+    EXPECT_DOUBLE_EQ(problem.iterate_energies[k], report.energies[k]);
+  // And the minimization did its job: E fell, and so did the gradient.
+  EXPECT_LT(report.final_energy, report.energies.front());
+  Eigen::VectorXd g;
+  potential.gradient(as_points<Dim>(x), g);
+  EXPECT_LT(g.norm(), 1e-2 * problem.gradient_norms.front());
+  if (verbose())
+    std::printf("  kappa %.1e seed %u: %d its (cap %d), %d backtracks, |g| %.3e -> %.3e\n",
+                c.bulk_modulus, c.seed, report.iterations, report.hit_cap, report.backtracks,
+                problem.gradient_norms.front(), g.norm());
+}
+
+TYPED_TEST(Newton, EveryIterationLowersTheEnergyAndStaysFeasible) {
+  constexpr int Dim = TypeParam::value;
+  const std::vector<DescentCase> cases = {
+      {1e6, HessianMode::gauss_newton, "schur", 0.5, 1},
+      {1e6, HessianMode::gauss_newton, "full", 1.0, 2},
+      {1e6, HessianMode::projected, "full", 0.5, 3},
+      {1e6, HessianMode::lumped, "schur", 0.5, 4},
+      {2.2e9, HessianMode::gauss_newton, "schur", 0.5, 5},
+      {2.2e9, HessianMode::lumped, "schur", 2.0, 6},
+  };
+  for (const DescentCase& c : cases) check_descent<Dim>(c);
+}
+
+/// Runs Newton to the IP solver's default bound and measures how far from the minimizer it
+/// stopped: (gradient ratio to the start, distance in the infinity norm, tolerance).
+template <int Dim>
+std::tuple<double, double, double> stop_quality(const DescentCase& c, bool& converged) {
+  DescentRun<Dim> run(c);
+  ObservedProblem<Dim> problem(*run.potential);
+  // The IP solver's bound: velocity_tolerance 0.01 of max(h g, characteristic speed).
+  const double speed = std::max(run.v_n.colwise().norm().maxCoeff(), std::sqrt(2 * 9.81 * 0.06));
+  const double tolerance = 0.01 * speed * run.dt;
+  const NewtonReport report = run.minimize(c.linear, tolerance, problem);
+  converged = report.converged;
+  if (!converged) return {0, 0, tolerance};
+  Eigen::VectorXd g;
+  run.potential->gradient(as_points<Dim>(run.x), g);
+  const double ratio = g.norm() / problem.gradient_norms.front();
+  const Eigen::VectorXd minimizer = run.reference_minimizer();
+  EXPECT_GT(minimizer.size(), 0) << "the reference minimization did not converge";
+  const double distance =
+      minimizer.size() ? (run.x - minimizer).template lpNorm<Eigen::Infinity>() : 1e300;
+  if (verbose())
+    std::printf("  margin %.3f monotone %d seed %u: %d its, |g| ratio %.1e, distance %.1e (tol %.1e)\n",
+                c.active_margin, c.monotone_active_set, c.seed, report.iterations, ratio, distance,
+                tolerance);
+  return {ratio, distance, tolerance};
+}
+
+TYPED_TEST(Newton, ConvergedMeansTheGradientIsSmall) {
+  // With the exact Gauss-Newton active set (rows only for compressed particles), a stop on
+  // |p|_inf below the IP solver's bound means the gradient is far below its start and the
+  // result is within a few tolerances of the minimizer.
+  constexpr int Dim = TypeParam::value;
+  for (unsigned seed : {1u, 2u, 4u}) {
+    const DescentCase c{1e6, seed == 4 ? HessianMode::lumped : HessianMode::gauss_newton, "schur",
+                        0.5, seed, 0.0, false};
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    bool converged = false;
+    const auto [ratio, distance, tolerance] = stop_quality<Dim>(c, converged);
+    ASSERT_TRUE(converged);
+    EXPECT_LT(ratio, 1e-3);
+    EXPECT_LT(distance, 3 * tolerance);
+  }
+}
+
+TYPED_TEST(Newton, DefaultActiveSetStopsWithinBoundedDistance) {
+  // The defaults keep rows for particles just outside the active set (J < 1 + margin) and for
+  // particles that were compressed earlier in the step. That curvature, h^2 kappa V0 |dJ|^2
+  // (~10^2 m at kappa = 1e6), is not in the energy: it damps Newton's steps on those
+  // particles, so a small |p| overstates how close the stop is. Measured: 10-25 tolerances
+  // from the minimizer and the gradient down to 1.5e-3-3.6e-3 of its start (against < 3 and
+  // < 1e-3 above), for 10-30 % fewer iterations on the dam break. This pins that cost; a
+  // model change that removes it should tighten these bounds.
+  constexpr int Dim = TypeParam::value;
+  for (unsigned seed : {1u, 2u, 4u}) {
+    const DescentCase c{1e6, seed == 4 ? HessianMode::lumped : HessianMode::gauss_newton, "schur",
+                        0.5, seed};
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    bool converged = false;
+    const auto [ratio, distance, tolerance] = stop_quality<Dim>(c, converged);
+    ASSERT_TRUE(converged);
+    EXPECT_LT(ratio, 1e-2);
+    EXPECT_LT(distance, 40 * tolerance);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// (c), (d): whole IP steps through the solver the run command uses.
+
+template <int Dim>
+Scene tank_scene(double spacing, const std::vector<double>& block_min,
+                 const std::vector<double>& block_max, double tank, bool gravity,
+                 double bulk_modulus) {
+  Scene scene;
+  scene.file = "test_newton";
+  scene.name = "test_newton";
+  scene.dimension = Dim;
+  scene.particle_spacing = spacing;
+  scene.fluid.bulk_modulus = bulk_modulus;
+  if (gravity) {
+    scene.gravity.assign(Dim, 0.0);
+    scene.gravity[1] = -9.81;
+  }
+  FluidBlock block;
+  block.min = block_min;
+  block.max = block_max;
+  scene.blocks.push_back(block);
+  ColliderSpec box;
+  box.type = "box";
+  box.min.assign(Dim, 0.0);
+  box.max.assign(Dim, tank);
+  scene.colliders.push_back(box);
+  return scene;
+}
+
+TYPED_TEST(Newton, ParticleAtRestStaysAtRest) {
+  constexpr int Dim = TypeParam::value;
+  const double s = 0.01, dt = 0.01;
+  // One lattice point at the tank's centre, far (> r_s) from every wall; gravity off.
+  const Scene scene = tank_scene<Dim>(s, std::vector<double>(Dim, 0.045),
+                                      std::vector<double>(Dim, 0.055), 0.1, false, 2.2e9);
+  World<Dim> world = build_world<Dim>(scene);
+  ASSERT_EQ(world.fluid.size(), 1);
+  const Points<Dim> x0 = world.fluid.position;
+  auto solver = make_solver<Dim>("ip", world, scene, dt);
+  for (int step = 0; step < 3; ++step) {
+    const StepResult r = solver->step(step * dt, dt);
+    ASSERT_FALSE(r.failed) << r.message;
+    EXPECT_TRUE(r.finite);
+    EXPECT_LT((world.fluid.position - x0).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_EQ(world.fluid.velocity.cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_EQ(r.penetrations, 0);
+  }
+}
+
+TYPED_TEST(Newton, CalibratedLatticeAtRestStaysAtRest) {
+  // A tank filled with the lattice, gravity off: with the calibrated mass and boundary volumes
+  // every particle has rho0 (DESIGN §2a), so nothing moves -- to round-off.
+  constexpr int Dim = TypeParam::value;
+  const double s = 0.01, dt = 0.01;
+  const int cells = Dim == 2 ? 8 : 4;
+  const Scene scene = tank_scene<Dim>(s, std::vector<double>(Dim, 0.0),
+                                      std::vector<double>(Dim, cells * s), cells * s, false, 2.2e9);
+  World<Dim> world = build_world<Dim>(scene);
+  const Points<Dim> x0 = world.fluid.position;
+  auto solver = make_solver<Dim>("ip", world, scene, dt);
+  const StepResult r = solver->step(0, dt);
+  ASSERT_FALSE(r.failed) << r.message;
+  EXPECT_LT(r.max_density_error, 1e-12);
+  EXPECT_LT((world.fluid.position - x0).cwiseAbs().maxCoeff(), 1e-10 * s);
+  EXPECT_LT(world.fluid.velocity.cwiseAbs().maxCoeff(), 1e-10 * s / dt);
+}
+
+TYPED_TEST(Newton, BarrierStopsAParticleThrownAtAWall) {
+  constexpr int Dim = TypeParam::value;
+  const double s = 0.01, dt = 0.01;
+  const Scene scene = tank_scene<Dim>(s, std::vector<double>(Dim, 0.045),
+                                      std::vector<double>(Dim, 0.055), 0.1, true, 2.2e9);
+  // At 1000 m/s (x_tilde 10 m beyond the floor), straight down and into a corner.
+  std::vector<Vec<Dim>> throws;
+  Vec<Dim> down = Vec<Dim>::Zero();
+  down[1] = -1000;
+  throws.push_back(down);
+  throws.push_back(Vec<Dim>::Constant(-1000));
+  throws.push_back(Vec<Dim>::Constant(3000));
+  for (const Vec<Dim>& v : throws) {
+    World<Dim> world = build_world<Dim>(scene);
+    ASSERT_EQ(world.fluid.size(), 1);
+    world.fluid.velocity.col(0) = v;
+    auto solver = make_solver<Dim>("ip", world, scene, dt);
+    for (int step = 0; step < 3; ++step) {
+      const StepResult r = solver->step(step * dt, dt);
+      ASSERT_FALSE(r.failed) << r.message;
+      ASSERT_TRUE(world.fluid.position.allFinite());
+      const double d = world.colliders[0].distance(world.fluid.position.col(0), (step + 1) * dt);
+      EXPECT_GT(d, 0.0) << "step " << step;
+      EXPECT_EQ(r.penetrations, 0);
+    }
+  }
+
+  // The same throw minimized to a tight tolerance: the minimizer sits in the barrier's zone
+  // (where h^2 kappa_b b'(d) balances the inertia of a 10 m overshoot), strictly inside.
+  World<Dim> world = build_world<Dim>(scene);
+  world.fluid.velocity.col(0) = down;
+  PotentialSettings settings;
+  IncrementalPotential<Dim> potential(world, settings);
+  potential.begin_step(world.fluid.position, world.fluid.velocity, dt, dt);
+  ObservedProblem<Dim> problem(potential);
+  Eigen::VectorXd x = flat<Dim>(world.fluid.position);
+  NewtonSettings newton_settings;
+  newton_settings.step_tolerance = 1e-12;
+  newton_settings.max_iterations = 200;
+  newton_settings.record_energies = true;
+  ProjectedNewton newton(newton_settings, make_newton_step_solver("schur"));
+  const NewtonReport report = newton.minimize(problem, x);
+  const double d = potential.min_boundary_distance(as_points<Dim>(x));
+  if (verbose()) std::printf("  thrown: %d its, d = %.3e m\n", report.iterations, d);
+  EXPECT_GT(d, 0.0);
+  EXPECT_LT(d, potential.barrier_distance());
+  for (double dk : problem.iterate_distances) EXPECT_GT(dk, 0.0);
+  for (size_t k = 1; k < report.energies.size(); ++k)
+    EXPECT_LT(report.energies[k], report.energies[k - 1]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// (e) The feasible-step bound.
+
+/// Distance along the ray p + s dp at time t.
+template <int Dim>
+double ray_distance(const Collider<Dim>& c, const Vec<Dim>& p, const Vec<Dim>& dp, double s,
+                    double t) {
+  return c.distance(Vec<Dim>(p + s * dp), t);
+}
+
+/// The first s > 0 where the distance reaches 0, by a scan of [0, s_max] (plus an extra
+/// sample point `hint`) for a first non-positive sample, then bisection; inf if none.
+template <int Dim>
+double first_contact_by_bisection(const Collider<Dim>& c, const Vec<Dim>& p, const Vec<Dim>& dp,
+                                  double t, double s_max, double hint) {
+  std::vector<double> samples;
+  const int n = 4096;
+  for (int k = 1; k <= n; ++k) samples.push_back(s_max * k / n);
+  if (hint > 0 && hint < s_max) samples.push_back(hint);
+  std::sort(samples.begin(), samples.end());
+  double lo = 0, hi = -1;
+  for (double sk : samples) {
+    if (ray_distance(c, p, dp, sk, t) <= 0) {
+      hi = sk;
+      break;
+    }
+    lo = sk;
+  }
+  if (hi < 0) return std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 200 && hi - lo > 1e-16 * hi; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (ray_distance(c, p, dp, mid, t) > 0 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+template <int Dim>
+void check_max_step(const Collider<Dim>& c, unsigned seed, int* finite_count, int* infinite_count) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::normal_distribution<double> normal(0, 1);
+  const double t = 0.1;
+  const double size = 1.0;  // the scene is about [-1, 2]^Dim
+  for (int trial = 0; trial < 300; ++trial) {
+    // A feasible point.
+    Vec<Dim> p;
+    do {
+      for (int d = 0; d < Dim; ++d) p[d] = -1 + 3 * unit(rng);
+    } while (!(c.distance(p, t) > 1e-6));
+    Vec<Dim> dp;
+    for (int d = 0; d < Dim; ++d) dp[d] = normal(rng);
+    dp *= std::pow(10.0, -2 + 3 * unit(rng));  // lengths 0.01 .. 10
+    const double alpha = c.max_step(p, dp, t);
+    // The sphere's closest approach along the ray (where a grazing dip is deepest).
+    double hint = 0;
+    if (c.type == ColliderType::sphere)
+      hint = -(p - c.center - c.velocity * t).dot(dp) / dp.squaredNorm();
+    // Scan 20 scene sizes along the ray, or beyond a far contact (a ray nearly parallel to a
+    // plane) so that the scan can confirm or refute it.
+    double s_max = 20 * size / dp.norm();
+    if (std::isfinite(alpha)) s_max = std::max(s_max, 2 * alpha);
+    const double reference = first_contact_by_bisection(c, p, dp, t, s_max, hint);
+    if (std::isinf(reference)) {
+      EXPECT_TRUE(std::isinf(alpha)) << "trial " << trial << ": alpha " << alpha;
+      ++*infinite_count;
+      continue;
+    }
+    ++*finite_count;
+    EXPECT_NEAR(alpha, reference, 1e-9 * reference) << "trial " << trial;
+    // Feasible just short of alpha, on the surface at alpha.
+    EXPECT_GT(ray_distance(c, p, dp, (1 - 1e-9) * alpha, t), 0.0);
+    EXPECT_NEAR(ray_distance(c, p, dp, alpha, t), 0.0, 1e-12 * size);
+  }
+}
+
+TYPED_TEST(Newton, MaxStepMatchesBisection) {
+  constexpr int Dim = TypeParam::value;
+  Collider<Dim> box;
+  box.type = ColliderType::box_container;
+  box.min = Vec<Dim>::Constant(-0.5);
+  box.max = Vec<Dim>::Constant(1.5);
+  box.max[0] = 1.0;
+  box.velocity = Vec<Dim>::Constant(0.3);
+  Collider<Dim> sphere;
+  sphere.type = ColliderType::sphere;
+  sphere.center = Vec<Dim>::Constant(0.5);
+  sphere.radius = 0.6;
+  sphere.velocity = Vec<Dim>::Constant(-0.2);
+  Collider<Dim> half_space;
+  half_space.type = ColliderType::half_space;
+  Vec<Dim> n = Vec<Dim>::Ones();
+  n[0] = 3;
+  half_space.normal = n.normalized();
+  half_space.point = Vec<Dim>::Constant(0.2);
+  half_space.velocity = Vec<Dim>::Constant(0.5);
+
+  int finite = 0, infinite = 0;
+  check_max_step(box, 1, &finite, &infinite);
+  EXPECT_EQ(infinite, 0);  // every ray leaves a box
+  finite = infinite = 0;
+  check_max_step(sphere, 2, &finite, &infinite);
+  EXPECT_GT(finite, 10);  // both kinds of ray are exercised
+  EXPECT_GT(infinite, 10);
+  finite = infinite = 0;
+  check_max_step(half_space, 3, &finite, &infinite);
+  EXPECT_GT(finite, 10);
+  EXPECT_GT(infinite, 10);
+
+  // Degenerate directions: no motion, and motion along a wall or away from the sphere.
+  const Vec<Dim> inside = Vec<Dim>::Constant(0.2);
+  EXPECT_TRUE(std::isinf(box.max_step(inside, Vec<Dim>::Zero(), 0)));
+  EXPECT_TRUE(std::isinf(sphere.max_step(Vec<Dim>::Constant(1.5), Vec<Dim>::Constant(1), 0)));
+  EXPECT_TRUE(std::isinf(half_space.max_step(Vec<Dim>::Constant(1.0), half_space.normal, 0)));
+}
+
+TYPED_TEST(Newton, PotentialMaxStepIsTheFirstContactOfAnyParticle) {
+  // The line search's filter on a whole configuration: x + alpha p is feasible just short of
+  // alpha = potential.max_step(x, p) and infeasible just beyond it.
+  constexpr int Dim = TypeParam::value;
+  const double s = 0.01;
+  World<Dim> world = make_tank_world<Dim>(s, 12, 1e6);
+  Collider<Dim> sphere;
+  sphere.type = ColliderType::sphere;
+  sphere.center = Vec<Dim>::Constant(9 * s);
+  sphere.radius = 1.5 * s;
+  world.colliders.push_back(sphere);
+  const Points<Dim> x = corner_block<Dim>(s, block_counts(Dim), 1.0, 0.1, 9);
+  world.fluid.position = x;
+  world.fluid.velocity = Points<Dim>::Zero(Dim, x.cols());
+  IncrementalPotential<Dim> potential(world, PotentialSettings{});
+  potential.begin_step(x, world.fluid.velocity, 0.01, 0.01);
+  ASSERT_TRUE(std::isfinite(potential.value(x)));
+  std::mt19937 rng(10);
+  std::normal_distribution<double> normal(0, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    Points<Dim> p(Dim, x.cols());
+    for (int i = 0; i < p.size(); ++i) p.data()[i] = 0.05 * normal(rng);
+    const double alpha = potential.max_step(x, p);
+    ASSERT_TRUE(std::isfinite(alpha));
+    EXPECT_TRUE(std::isfinite(potential.value(x + (1 - 1e-9) * alpha * p))) << "trial " << trial;
+    EXPECT_FALSE(std::isfinite(potential.value(x + (1 + 1e-9) * alpha * p))) << "trial " << trial;
+  }
+}
+
+}  // namespace
+}  // namespace ipsph
