@@ -15,38 +15,15 @@
 #include <vector>
 
 #include "app/output.hpp"
+#include "tests/test_support.hpp"
 
 namespace ipsph {
 namespace {
 
 namespace fs = std::filesystem;
 
-/// A fresh, empty folder per test, removed at the end.
-class TempFolder {
- public:
-  TempFolder() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() / ("ipsph_" + std::string(info->test_suite_name()) + "_" +
-                                         info->name() + "_" + std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempFolder() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
-
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
+using testing_support::read_text;
+using testing_support::TempFolder;
 
 std::vector<std::string> file_names(const fs::path& folder) {
   std::vector<std::string> names;
