@@ -45,7 +45,7 @@ class SceneMetrics {
   }
 
   /// Called at every output frame (t = 0 included) with the fields of the current state.
-  void record(double t, const World<Dim>& world, const std::vector<double>&,
+  void record(double t, const World<Dim>& world, const std::vector<double>& density,
               const std::vector<double>& pressure) {
     const Points<Dim>& x = world.fluid.position;
     if (!x.allFinite()) return;
@@ -66,6 +66,13 @@ class SceneMetrics {
       pressure_error_ = hydrostatic_pressure_rms_error<Dim>(x, pressure, world.rest_density,
                                                             gravity_, height_, tank_.min[1]);
       residual_speed_ = world.fluid.velocity.cols() ? world.fluid.velocity.colwise().norm().maxCoeff() : 0;
+      // The same error for the pressure read from the density, kappa max(1 - rho0/rho, 0):
+      // at real stiffness it differs from a solver's own pressure (DESIGN §2a).
+      std::vector<double> from_density(density.size());
+      for (size_t i = 0; i < density.size(); ++i)
+        from_density[i] = world.bulk_modulus * std::max(0.0, 1.0 - world.rest_density / density[i]);
+      density_pressure_error_ = hydrostatic_pressure_rms_error<Dim>(
+          x, from_density, world.rest_density, gravity_, height_, tank_.min[1]);
     }
   }
 
@@ -89,6 +96,7 @@ class SceneMetrics {
     }
     if (type_ == "hydrostatic") {
       m["pressure_rms_error"] = finite_or_null(pressure_error_);
+      m["pressure_rms_error_from_density"] = finite_or_null(density_pressure_error_);
       m["fluid_height"] = height_;
       m["residual_max_speed"] = finite_or_null(residual_speed_);
     }
@@ -103,6 +111,7 @@ class SceneMetrics {
   std::unique_ptr<MartinMoyceMetric> dam_;
   std::unique_ptr<EllipticalDropMetric> drop_;
   double height_ = 0, pressure_error_ = std::nan(""), residual_speed_ = 0;
+  double density_pressure_error_ = std::nan("");
 };
 
 }  // namespace ipsph

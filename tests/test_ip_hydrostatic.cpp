@@ -97,6 +97,10 @@ TEST(IpHydrostatic, SoftTankSettlesToTheHydrostaticPressure) {
   ASSERT_TRUE(m["residual_max_speed"].is_number());
   // The bound: the pressure within 5 % (RMS) of rho0 g H.
   EXPECT_LT(m["pressure_rms_error"].get<double>(), 0.05);
+  // Both pressures are reported: the Newton-multiplier one above and kappa (1 - J) from the
+  // density; settled at this stiffness they agree (multiplier pressure: measured 0.028).
+  ASSERT_TRUE(m["pressure_rms_error_from_density"].is_number());
+  EXPECT_LT(m["pressure_rms_error_from_density"].get<double>(), 0.05);
   // Residual speed: the exact state is at rest, and each step is solved to |p|_inf / h below
   // velocity_tolerance (0.01) times the characteristic speed sqrt(2 g H) = 0.99 m/s, i.e.
   // 9.9e-3 m/s: settled water moves no faster than the solver's own velocity accuracy. (It is
@@ -118,6 +122,15 @@ TEST(IpHydrostatic, RealWaterDoesNotLeakOrCompress) {
   ASSERT_TRUE(s["max_density_error"].is_number());
   EXPECT_LT(s["max_density_error"].get<double>(), 1e-3);
   EXPECT_EQ(s.value("energy_increase_events", -1), 0);
+  // DESIGN §2a called this still tank open at real stiffness (40-3600 % pressure error from
+  // the density, 8-13 % from the multipliers, in a prototype). With walls that carry the bulk
+  // energy it settles: measured 2.5 % here (1.4 % on the shipped 1 600-particle tank), one
+  // Newton iteration per step.
+  const json& m = s["metrics"];
+  ASSERT_TRUE(m["pressure_rms_error"].is_number());
+  EXPECT_LT(m["pressure_rms_error"].get<double>(), 0.05);
+  ASSERT_TRUE(m["pressure_rms_error_from_density"].is_number());
+  EXPECT_LT(m["pressure_rms_error_from_density"].get<double>(), 0.05);
   ASSERT_TRUE(s["min_boundary_distance"].is_number());
   EXPECT_GT(s["min_boundary_distance"].get<double>(), 0.0);
 }
