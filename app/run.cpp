@@ -117,6 +117,10 @@ RunOutcome run_dim(const Scene& scene, const RunOptions& options) {
   write_frame(0.0);
   try {
     while (t < end_time * (1 - 1e-12)) {
+      // Keep neighbour loops and matrices local as particles mix (ids follow the particles;
+      // every solver recomputes its per-particle fields in the step that follows).
+      if (scene.reorder_interval > 0 && steps > 0 && steps % scene.reorder_interval == 0)
+        world.fluid.permute(morton_order<Dim>(world.fluid.position, world.support_radius()));
       const double next_output = std::min(end_time, (frame + 1) * interval);
       double dt = solver->preferred_dt(t);
       if (!(dt > 0) || !std::isfinite(dt)) {
