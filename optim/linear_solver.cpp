@@ -1,6 +1,7 @@
 #include "optim/linear_solver.hpp"
 
 #include <Eigen/Dense>
+#include <omp.h>
 #include <chrono>
 #include <stdexcept>
 
@@ -37,8 +38,26 @@ Eigen::SparseMatrix<double> block_diagonal_inverse(const Eigen::MatrixXd& blocks
 
 }  // namespace
 
+namespace {
+/// Runs CHOLMOD (and the BLAS under it, which with OpenBLAS-OpenMP follows the OpenMP thread
+/// count) on one thread for small matrices: there, threads cost more than they bring
+/// (measured on the 800-particle dam break: factorization 9.4 s on 2 threads, 5.2 s on 1).
+class SerialBelow {
+ public:
+  SerialBelow(int size, int threshold) : saved_(omp_get_max_threads()) {
+    if (size < threshold && saved_ > 1) omp_set_num_threads(1);
+  }
+  ~SerialBelow() { omp_set_num_threads(saved_); }
+
+ private:
+  int saved_;
+};
+constexpr int serial_threshold = 50000;
+}  // namespace
+
 bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings) {
   const int n = static_cast<int>(A.rows());
+  const SerialBelow serial(n, serial_threshold);
   const bool same = analysed_ && static_cast<int>(outer_.size()) == n + 1 &&
                     static_cast<long>(inner_.size()) == A.nonZeros() &&
                     std::equal(outer_.begin(), outer_.end(), A.outerIndexPtr()) &&
@@ -57,6 +76,11 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
   timings.last_size = n;
   timings.last_nonzeros = (A.nonZeros() + n) / 2;
   return llt_.info() == Eigen::Success;
+}
+
+Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) const {
+  const SerialBelow serial(static_cast<int>(b.size()), serial_threshold);
+  return llt_.solve(b);
 }
 
 Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& h) {

@@ -35,7 +35,7 @@ class SparseCholesky {
  public:
   /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD.
   bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings);
-  Eigen::VectorXd solve(const Eigen::VectorXd& b) const { return llt_.solve(b); }
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
 
  private:
   // CHOLMOD_AUTO: supernodal LL^T where it pays (large or 3D matrices), simplicial below.
