@@ -1,0 +1,51 @@
+// The run loop's own contracts: reordering particles along the space-filling curve during a
+// run changes nothing but the order (ids follow the particles).
+#include <gtest/gtest.h>
+
+#include "app/compare.hpp"
+#include "app/run.hpp"
+#include "tests/test_support.hpp"
+
+namespace ipsph {
+namespace {
+
+RunOutcome run_dam_break(const std::string& solver, int reorder_interval,
+                         const std::filesystem::path& out) {
+  RunOptions options;
+  options.scene_path = "scenes/dam_break_2d.json";
+  options.solver = solver;
+  options.out_dir = out.string();
+  options.end_time = 0.05;
+  options.threads = 1;
+  options.quiet = true;
+  // 10 particles across: cheap, and the column has collapsed and mixed by t = 0.05 s.
+  options.overrides = {"particle_spacing=0.005715",
+                       "reorder_interval=" + std::to_string(reorder_interval)};
+  return run_scene(options);
+}
+
+class RunReorder : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RunReorder, ReorderingDuringARunKeepsEveryParticleWhereItWas) {
+  testing_support::TempFolder folder;
+  const RunOutcome plain = run_dam_break(GetParam(), 0, folder.path() / "plain");
+  const RunOutcome sorted = run_dam_break(GetParam(), 3, folder.path() / "sorted");
+  ASSERT_EQ(plain.exit_code, exit_ok);
+  ASSERT_EQ(sorted.exit_code, exit_ok);
+  EXPECT_EQ(plain.summary["steps"], sorted.summary["steps"]);
+  const auto a = read_frame_series(folder.path() / "plain");
+  const auto b = read_frame_series(folder.path() / "sorted");
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_GE(a.size(), 5u);
+  // Matched by id; only the summation order differs (neighbours are visited in index order),
+  // so positions agree to round-off amplified over ~50-700 steps, far below a spacing.
+  const double rms = position_rms(a.back(), b.back());
+  EXPECT_LT(rms, 1e-6 * 0.005715) << GetParam();
+  // And the reorder did happen: the particle order in the last frame differs.
+  EXPECT_NE(a.back().id, b.back().id);
+}
+
+INSTANTIATE_TEST_SUITE_P(BothSolvers, RunReorder, ::testing::Values("ip", "wcsph"));
+
+}  // namespace
+}  // namespace ipsph
