@@ -25,6 +25,7 @@
 #include "app/solver.hpp"
 #include "energy/incremental_potential.hpp"
 #include "optim/linear_solver.hpp"
+#include "optim/lbfgs_nlopt.hpp"
 #include "optim/projected_newton.hpp"
 #include "scenes/build_world.hpp"
 #include "sph/sampling.hpp"
@@ -721,6 +722,39 @@ TYPED_TEST(Newton, PotentialMaxStepIsTheFirstContactOfAnyParticle) {
     EXPECT_TRUE(std::isfinite(potential.value(x + (1 - 1e-9) * alpha * p))) << "trial " << trial;
     EXPECT_FALSE(std::isfinite(potential.value(x + (1 + 1e-9) * alpha * p))) << "trial " << trial;
   }
+}
+
+}  // namespace
+}  // namespace ipsph
+
+namespace ipsph {
+namespace {
+
+TYPED_TEST(Newton, LbfgsReachesTheSameMinimumAsNewton) {
+  // The NLopt L-BFGS comparison minimizer works on the same E and grad E: from the IP
+  // solver's start it must reach Newton's minimum (to a small fraction of the energy drop)
+  // and stay feasible. kappa = 1e5: L-BFGS has no Hessian and needs many evaluations at
+  // water stiffness; this checks the plumbing, not its speed.
+  constexpr int Dim = TypeParam::value;
+  DescentCase c{1e5, HessianMode::gauss_newton, "schur", 0.5, 7, 0.0, false};
+  DescentRun<Dim> run(c);
+  const Eigen::VectorXd start = run.x;
+  const Eigen::VectorXd minimizer = run.reference_minimizer();
+  ASSERT_GT(minimizer.size(), 0);
+  ObservedProblem<Dim> problem(*run.potential);
+  const double e_start = problem.value(start);
+  const double e_min = problem.value(minimizer);
+  ASSERT_LT(e_min, e_start);
+  Eigen::VectorXd x = start;
+  LbfgsSettings settings;
+  settings.step_tolerance = 1e-9 * run.spacing;
+  settings.max_evaluations = 20000;
+  const LbfgsReport report = minimize_lbfgs(problem, x, settings);
+  EXPECT_TRUE(report.converged) << report.result;
+  const double e = problem.value(x);
+  ASSERT_TRUE(std::isfinite(e));
+  EXPECT_GT(run.potential->min_boundary_distance(as_points<Dim>(x)), 0.0);
+  EXPECT_LT((e - e_min) / (e_start - e_min), 1e-4) << report.evaluations << " evaluations";
 }
 
 }  // namespace
