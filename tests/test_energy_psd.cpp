@@ -15,6 +15,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "tests/tank_world.hpp"
 #include "energy/barrier_energy.hpp"
 #include "energy/bulk_energy.hpp"
 #include "energy/incremental_potential.hpp"
@@ -31,24 +32,7 @@ constexpr int tank_cells = 8;
 /// A tank [0, 8 s]^Dim with two layers of boundary samples, cubic spline r_s = 2 s.
 template <int Dim>
 World<Dim> make_tank_world() {
-  World<Dim> world;
-  world.spacing = spacing;
-  world.kernel = Kernel<Dim>(KernelType::cubic_spline, 2 * spacing);
-  world.rest_density = 1000;
-  world.bulk_modulus = 1e6;
-  world.fluid.mass = world.rest_density / lattice_kernel_sum(world.kernel, spacing);
-  world.fluid.rest_volume = world.fluid.mass / world.rest_density;
-  Collider<Dim> box;
-  box.type = ColliderType::box_container;
-  box.min = Vec<Dim>::Zero();
-  box.max = Vec<Dim>::Constant(tank_cells * spacing);
-  world.colliders.push_back(box);
-  const std::vector<Vec<Dim>> samples = sample_box_container<Dim>(box.min, box.max, spacing, 2);
-  world.boundary.position.resize(Dim, static_cast<int>(samples.size()));
-  for (size_t b = 0; b < samples.size(); ++b) world.boundary.position.col(b) = samples[b];
-  world.boundary.volume.assign(samples.size(), world.fluid.rest_volume);
-  world.boundary.collider.assign(samples.size(), 0);
-  return world;
+  return testing_support::tank_world<Dim>(spacing, tank_cells, 1e6);
 }
 
 /// A jittered lattice block (spacing compression * s) in the tank's lower corner.

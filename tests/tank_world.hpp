@@ -1,0 +1,34 @@
+#pragma once
+// A tank world for the energy and solver tests, built without a scene file: a box container
+// [0, cells s]^Dim with two layers of boundary samples (the fluid lattice continued, with the
+// particle rest volume), r_s = 2 s, mass calibrated so a lattice particle has rho0 = 1000.
+
+#include "sph/sampling.hpp"
+#include "sph/world.hpp"
+
+namespace ipsph::testing_support {
+
+template <int Dim>
+World<Dim> tank_world(double spacing, int cells, double bulk_modulus,
+                      KernelType kernel = KernelType::cubic_spline) {
+  World<Dim> world;
+  world.spacing = spacing;
+  world.kernel = Kernel<Dim>(kernel, 2 * spacing);
+  world.rest_density = 1000;
+  world.bulk_modulus = bulk_modulus;
+  world.fluid.mass = world.rest_density / lattice_kernel_sum(world.kernel, spacing);
+  world.fluid.rest_volume = world.fluid.mass / world.rest_density;
+  Collider<Dim> box;
+  box.type = ColliderType::box_container;
+  box.min = Vec<Dim>::Zero();
+  box.max = Vec<Dim>::Constant(cells * spacing);
+  world.colliders.push_back(box);
+  const std::vector<Vec<Dim>> samples = sample_box_container<Dim>(box.min, box.max, spacing, 2);
+  world.boundary.position.resize(Dim, static_cast<int>(samples.size()));
+  for (size_t b = 0; b < samples.size(); ++b) world.boundary.position.col(b) = samples[b];
+  world.boundary.volume.assign(samples.size(), world.fluid.rest_volume);
+  world.boundary.collider.assign(samples.size(), 0);
+  return world;
+}
+
+}  // namespace ipsph::testing_support
