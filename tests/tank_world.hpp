@@ -1,7 +1,13 @@
 #pragma once
-// A tank world for the energy and solver tests, built without a scene file: a box container
+// Fixtures shared by the energy and solver tests. A tank world, built without a scene file: a box container
 // [0, cells s]^Dim with two layers of boundary samples (the fluid lattice continued, with the
 // particle rest volume), r_s = 2 s, mass calibrated so a lattice particle has rho0 = 1000.
+
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <string>
+#include <type_traits>
 
 #include "sph/sampling.hpp"
 #include "sph/world.hpp"
@@ -30,5 +36,29 @@ World<Dim> tank_world(double spacing, int cells, double bulk_modulus,
   world.boundary.collider.assign(samples.size(), 0);
   return world;
 }
+
+/// Small dense problems run on one thread: OpenMP regions on tiny loops only cost time, the
+/// more so on a loaded machine. Restores the thread count afterwards.
+class SingleThreadTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    threads_ = omp_get_max_threads();
+    omp_set_num_threads(1);
+  }
+  void TearDown() override { omp_set_num_threads(threads_); }
+
+ private:
+  int threads_ = 1;
+};
+
+/// Typed-test parameters: the dimension, named "2d" and "3d".
+using Dimensions = ::testing::Types<std::integral_constant<int, 2>, std::integral_constant<int, 3>>;
+class DimensionName {
+ public:
+  template <class T>
+  static std::string GetName(int) {
+    return std::to_string(T::value) + "d";
+  }
+};
 
 }  // namespace ipsph::testing_support

@@ -291,28 +291,10 @@ Differentiable term_function(const EnergyTerm<Dim>& term, ParticleState<Dim>& st
 /// Finite-difference step: 1e-7 of the tank size.
 constexpr double fd_step = 1e-7 * tank_cells * spacing;
 
-/// Small dense problems: one thread (OpenMP regions on tiny loops only cost time, the more so
-/// on a loaded machine).
 template <class T>
-class EnergyDerivatives : public ::testing::Test {
- protected:
-  void SetUp() override {
-    threads_ = omp_get_max_threads();
-    omp_set_num_threads(1);
-  }
-  void TearDown() override { omp_set_num_threads(threads_); }
-
- private:
-  int threads_ = 1;
-};
-using Dimensions = ::testing::Types<std::integral_constant<int, 2>, std::integral_constant<int, 3>>;
-class DimensionName {
- public:
-  template <class T>
-  static std::string GetName(int) {
-    return std::to_string(T::value) + "d";
-  }
-};
+class EnergyDerivatives : public testing_support::SingleThreadTest {};
+using testing_support::DimensionName;
+using testing_support::Dimensions;
 TYPED_TEST_SUITE(EnergyDerivatives, Dimensions, DimensionName);
 
 // ---------------------------------------------------------------------------------------------

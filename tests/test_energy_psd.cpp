@@ -92,28 +92,10 @@ Eigen::MatrixXd term_hessian(const EnergyTerm<Dim>& term, ParticleState<Dim>& st
   return dense_hessian(parts);
 }
 
-/// Small dense problems: one thread (OpenMP regions on tiny loops only cost time, the more so
-/// on a loaded machine).
 template <class T>
-class EnergyPsd : public ::testing::Test {
- protected:
-  void SetUp() override {
-    threads_ = omp_get_max_threads();
-    omp_set_num_threads(1);
-  }
-  void TearDown() override { omp_set_num_threads(threads_); }
-
- private:
-  int threads_ = 1;
-};
-using Dimensions = ::testing::Types<std::integral_constant<int, 2>, std::integral_constant<int, 3>>;
-class DimensionName {
- public:
-  template <class T>
-  static std::string GetName(int) {
-    return std::to_string(T::value) + "d";
-  }
-};
+class EnergyPsd : public testing_support::SingleThreadTest {};
+using testing_support::DimensionName;
+using testing_support::Dimensions;
 TYPED_TEST_SUITE(EnergyPsd, Dimensions, DimensionName);
 
 constexpr double psd_tolerance = 1e-10;

@@ -122,26 +122,9 @@ Points<Dim> corner_block(double spacing, const std::vector<int>& counts, double 
 }
 
 template <class T>
-class Newton : public ::testing::Test {
- protected:
-  // Small problems: one thread (OpenMP regions on tiny loops only cost time under load).
-  void SetUp() override {
-    threads_ = omp_get_max_threads();
-    omp_set_num_threads(1);
-  }
-  void TearDown() override { omp_set_num_threads(threads_); }
-
- private:
-  int threads_ = 1;
-};
-using Dimensions = ::testing::Types<std::integral_constant<int, 2>, std::integral_constant<int, 3>>;
-class DimensionName {
- public:
-  template <class T>
-  static std::string GetName(int) {
-    return std::to_string(T::value) + "d";
-  }
-};
+class Newton : public testing_support::SingleThreadTest {};
+using testing_support::DimensionName;
+using testing_support::Dimensions;
 TYPED_TEST_SUITE(Newton, Dimensions, DimensionName);
 
 std::vector<int> block_counts(int dim) {
