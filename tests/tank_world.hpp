@@ -9,6 +9,7 @@
 #include <string>
 #include <type_traits>
 
+#include "energy/hessian_parts.hpp"
 #include "sph/sampling.hpp"
 #include "sph/world.hpp"
 
@@ -35,6 +36,31 @@ World<Dim> tank_world(double spacing, int cells, double bulk_modulus,
   world.boundary.volume.assign(samples.size(), world.fluid.rest_volume);
   world.boundary.collider.assign(samples.size(), 0);
   return world;
+}
+
+/// Views between Dim by N positions and the flat vector the minimizer works on.
+template <int Dim>
+Eigen::Map<const Points<Dim>> as_points(const Eigen::VectorXd& x) {
+  return Eigen::Map<const Points<Dim>>(x.data(), Dim, x.size() / Dim);
+}
+template <int Dim>
+Eigen::VectorXd flat(const Points<Dim>& x) {
+  return Eigen::Map<const Eigen::VectorXd>(x.data(), x.size());
+}
+
+/// Dense H = blockdiag(B_i) + R^T diag(w) R + extra, for checks on small cases.
+template <int Dim>
+Eigen::MatrixXd dense_hessian(const HessianParts<Dim>& parts) {
+  const int n = Dim * static_cast<int>(parts.blocks.size());
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+  for (size_t i = 0; i < parts.blocks.size(); ++i)
+    H.template block<Dim, Dim>(Dim * i, Dim * i) += parts.blocks[i];
+  if (parts.rows.rows() > 0) {
+    const Eigen::MatrixXd R = Eigen::MatrixXd(parts.rows);
+    H += R.transpose() * parts.weights.asDiagonal() * R;
+  }
+  for (const auto& t : parts.extra) H(t.row(), t.col()) += t.value();
+  return H;
 }
 
 /// Small dense problems run on one thread: OpenMP regions on tiny loops only cost time, the

@@ -30,6 +30,10 @@
 namespace ipsph {
 namespace {
 
+using testing_support::as_points;
+using testing_support::flat;
+using testing_support::dense_hessian;
+
 // ---------------------------------------------------------------------------------------------
 // The generic check.
 
@@ -110,29 +114,7 @@ void expect_derivatives_match(const DerivativeErrors& e, double step, int dim,
 // ---------------------------------------------------------------------------------------------
 // Configurations.
 
-template <int Dim>
-Eigen::Map<const Points<Dim>> as_points(const Eigen::VectorXd& x) {
-  return Eigen::Map<const Points<Dim>>(x.data(), Dim, x.size() / Dim);
-}
-template <int Dim>
-Eigen::VectorXd flat(const Points<Dim>& x) {
-  return Eigen::Map<const Eigen::VectorXd>(x.data(), x.size());
-}
 
-/// Dense H = blockdiag(B_i) + R^T diag(w) R + extra.
-template <int Dim>
-Eigen::MatrixXd dense_hessian(const HessianParts<Dim>& parts) {
-  const int n = Dim * static_cast<int>(parts.blocks.size());
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
-  for (size_t i = 0; i < parts.blocks.size(); ++i)
-    H.template block<Dim, Dim>(Dim * i, Dim * i) += parts.blocks[i];
-  if (parts.rows.rows() > 0) {
-    const Eigen::MatrixXd R = Eigen::MatrixXd(parts.rows);
-    H += R.transpose() * parts.weights.asDiagonal() * R;
-  }
-  for (const auto& t : parts.extra) H(t.row(), t.col()) += t.value();
-  return H;
-}
 
 constexpr double spacing = 0.01;
 constexpr int tank_cells = 8;  // the tank is tank_cells * spacing wide in every direction

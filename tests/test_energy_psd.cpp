@@ -26,6 +26,8 @@
 namespace ipsph {
 namespace {
 
+using testing_support::dense_hessian;
+
 constexpr double spacing = 0.01;
 constexpr int tank_cells = 8;
 
@@ -53,19 +55,6 @@ Points<Dim> corner_block(double compression, double jitter, unsigned seed) {
   return x;
 }
 
-template <int Dim>
-Eigen::MatrixXd dense_hessian(const HessianParts<Dim>& parts) {
-  const int n = Dim * static_cast<int>(parts.blocks.size());
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
-  for (size_t i = 0; i < parts.blocks.size(); ++i)
-    H.template block<Dim, Dim>(Dim * i, Dim * i) += parts.blocks[i];
-  if (parts.rows.rows() > 0) {
-    const Eigen::MatrixXd R = Eigen::MatrixXd(parts.rows);
-    H += R.transpose() * parts.weights.asDiagonal() * R;
-  }
-  for (const auto& t : parts.extra) H(t.row(), t.col()) += t.value();
-  return H;
-}
 
 struct Spectrum {
   double smallest = 0, largest = 0;

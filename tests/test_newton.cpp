@@ -34,16 +34,11 @@
 namespace ipsph {
 namespace {
 
+using testing_support::as_points;
+using testing_support::flat;
+
 bool verbose() { return std::getenv("IPSPH_TEST_VERBOSE") != nullptr; }
 
-template <int Dim>
-Eigen::Map<const Points<Dim>> as_points(const Eigen::VectorXd& x) {
-  return Eigen::Map<const Points<Dim>>(x.data(), Dim, x.size() / Dim);
-}
-template <int Dim>
-Eigen::VectorXd flat(const Points<Dim>& x) {
-  return Eigen::Map<const Eigen::VectorXd>(x.data(), x.size());
-}
 
 /// The incremental potential as an optim Problem (the test's own adapter; the solver's is
 /// private to app/ip_solver.cpp). It also records every iterate Newton linearizes at and
