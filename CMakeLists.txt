@@ -9,10 +9,11 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 
-option(IPSPH_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" ON)
+option(IPSPH_WARNINGS_AS_ERRORS "Treat compiler warnings as errors (CI turns it on)" OFF)
 option(IPSPH_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(IPSPH_BUILD_BENCH "Build the Google Benchmark targets" ON)
 
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CHOLMOD REQUIRED)
 find_package(NLopt CONFIG REQUIRED)
@@ -21,49 +22,82 @@ if(TARGET NLopt::nlopt)
 else()
   set(IPSPH_NLOPT_TARGET NLopt::nlopt_cxx)
 endif()
-find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 
 # Which BLAS CHOLMOD runs on is decided at run time by the libblas.so.3 alternative; the
 # summary reports it (see app/blas_info.cpp).
 
-file(GLOB IPSPH_CORE_SOURCES CONFIGURE_DEPENDS
-  sph/*.cpp energy/*.cpp optim/*.cpp scenes/*.cpp app/*.cpp)
-list(REMOVE_ITEM IPSPH_CORE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/app/main.cpp)
-add_library(ipsph_core STATIC ${IPSPH_CORE_SOURCES})
-target_include_directories(ipsph_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ipsph_core PUBLIC Eigen3::Eigen CHOLMOD::CHOLMOD ${IPSPH_NLOPT_TARGET}
-                      OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
-target_compile_definitions(ipsph_core PUBLIC
-  IPSPH_VERSION="${PROJECT_VERSION}"
-  IPSPH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-# GCC 12 reports false maybe-uninitialized warnings inside Eigen fixed-size expressions.
-target_compile_options(ipsph_core PUBLIC -Wall -Wextra -Wno-unknown-pragmas -Wno-maybe-uninitialized)
-if(IPSPH_WARNINGS_AS_ERRORS)
-  target_compile_options(ipsph_core PRIVATE -Werror)
+# The layering (docs/design.md §7): a module may include only the modules it lists. Checked at
+# configure time and by the `layering` test (an include scan: every module shares the repo
+# root as include root, so the check cannot be left to the linker).
+include(ipsph_layering)
+ipsph_check_layering(${CMAKE_CURRENT_SOURCE_DIR} IPSPH_LAYERING_ERRORS)
+if(IPSPH_LAYERING_ERRORS)
+  message(FATAL_ERROR "Forbidden includes (docs/design.md §7):\n${IPSPH_LAYERING_ERRORS}")
 endif()
 
+# Warnings for our own code; GCC 12 reports false maybe-uninitialized warnings inside Eigen
+# fixed-size expressions, a flag other compilers do not know.
+add_library(ipsph_warnings INTERFACE)
+target_compile_options(ipsph_warnings INTERFACE -Wall -Wextra -Wno-unknown-pragmas
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>
+  $<$<BOOL:${IPSPH_WARNINGS_AS_ERRORS}>:-Werror>)
+
+# ipsph_module(NAME [SOURCES_FROM dir...] DEPENDS targets...): one library per folder.
+function(ipsph_module name)
+  cmake_parse_arguments(M "" "" "DIRS;DEPENDS" ${ARGN})
+  set(sources)
+  foreach(dir ${M_DIRS})
+    file(GLOB_RECURSE found CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+    list(APPEND sources ${found})
+  endforeach()
+  list(REMOVE_ITEM sources ${CMAKE_CURRENT_SOURCE_DIR}/app/main.cpp)
+  if(sources)
+    add_library(${name} STATIC ${sources})
+    target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(${name} PUBLIC ${M_DEPENDS} PRIVATE ipsph_warnings)
+  else()
+    add_library(${name} INTERFACE)
+    target_include_directories(${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(${name} INTERFACE ${M_DEPENDS})
+  endif()
+endfunction()
+
+ipsph_module(ipsph_common DIRS common DEPENDS Eigen3::Eigen)
+ipsph_module(ipsph_sph DIRS sph DEPENDS Eigen3::Eigen OpenMP::OpenMP_CXX)
+ipsph_module(ipsph_energy DIRS energy DEPENDS ipsph_sph ipsph_common)
+ipsph_module(ipsph_optim DIRS optim DEPENDS ipsph_common CHOLMOD::CHOLMOD ${IPSPH_NLOPT_TARGET}
+             OpenMP::OpenMP_CXX)
+ipsph_module(ipsph_scenes DIRS scenes DEPENDS ipsph_sph nlohmann_json::nlohmann_json)
+ipsph_module(ipsph_solvers DIRS solvers DEPENDS ipsph_energy ipsph_optim ipsph_scenes ipsph_sph)
+ipsph_module(ipsph_app DIRS app DEPENDS ipsph_solvers ipsph_scenes nlohmann_json::nlohmann_json)
+target_compile_definitions(ipsph_app PUBLIC
+  IPSPH_VERSION="${PROJECT_VERSION}"
+  IPSPH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
 add_executable(ipsph app/main.cpp)
-target_link_libraries(ipsph PRIVATE ipsph_core CLI11::CLI11)
-if(IPSPH_WARNINGS_AS_ERRORS)
-  target_compile_options(ipsph PRIVATE -Werror)
-endif()
+target_link_libraries(ipsph PRIVATE ipsph_app CLI11::CLI11 ipsph_warnings)
 
 if(IPSPH_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   file(GLOB IPSPH_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
   add_executable(ipsph_tests ${IPSPH_TEST_SOURCES})
-  target_link_libraries(ipsph_tests PRIVATE ipsph_core GTest::gtest GTest::gtest_main)
+  target_link_libraries(ipsph_tests PRIVATE ipsph_app GTest::gtest GTest::gtest_main ipsph_warnings)
   target_compile_definitions(ipsph_tests PRIVATE IPSPH_BINARY="$<TARGET_FILE:ipsph>")
   add_dependencies(ipsph_tests ipsph)
-  if(IPSPH_WARNINGS_AS_ERRORS)
-    target_compile_options(ipsph_tests PRIVATE -Werror)
-  endif()
   include(GoogleTest)
   gtest_discover_tests(ipsph_tests WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
                        PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" DISCOVERY_TIMEOUT 60)
+  # The layering check on the tree, and proof that it catches a forbidden include.
+  add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_layering.cmake)
+  add_test(NAME layering_detects_forbidden_include COMMAND ${CMAKE_COMMAND}
+           -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/tests/layering_violation
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_layering.cmake)
+  set_tests_properties(layering_detects_forbidden_include PROPERTIES
+                       PASS_REGULAR_EXPRESSION "optim/uses_energy.hpp includes \"energy/")
 endif()
 
 if(IPSPH_BUILD_BENCH)
@@ -71,6 +105,7 @@ if(IPSPH_BUILD_BENCH)
   file(GLOB IPSPH_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
   if(IPSPH_BENCH_SOURCES)
     add_executable(ipsph_bench ${IPSPH_BENCH_SOURCES})
-    target_link_libraries(ipsph_bench PRIVATE ipsph_core benchmark::benchmark benchmark::benchmark_main)
+    target_link_libraries(ipsph_bench PRIVATE ipsph_app benchmark::benchmark benchmark::benchmark_main
+                          ipsph_warnings)
   endif()
 endif()

@@ -12,7 +12,7 @@
 
 #include "app/output.hpp"
 #include "app/scene_metrics.hpp"
-#include "app/solver.hpp"
+#include "solvers/solver.hpp"
 #include "scenes/build_world.hpp"
 #include "scenes/scene_parser.hpp"
 

@@ -26,14 +26,7 @@ struct NewtonFixture {
     potential.begin_step(world.fluid.position, Points<Dim>::Zero(Dim, world.fluid.size()), 0.002, 0.002);
     x = bench::squeezed(world, 0.999);
     potential.gradient(x, gradient);
-    HessianParts<Dim> parts;
-    potential.hessian(x, parts);
-    const int count = world.fluid.size();
-    hessian.block_size = Dim;
-    hessian.blocks.resize(Dim, Dim * count);
-    for (int i = 0; i < count; ++i) hessian.blocks.template middleCols<Dim>(Dim * i) = parts.blocks[i];
-    hessian.rows = parts.rows;
-    hessian.weights = parts.weights;
+    potential.hessian(x, hessian);
   }
 };
 
@@ -50,7 +43,7 @@ void BM_IpNeighborsAndDensity(benchmark::State& state) {
 template <int Dim>
 void BM_IpAssembly(benchmark::State& state) {
   NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
-  HessianParts<Dim> parts;
+  StructuredHessian parts;
   Eigen::VectorXd g;
   for (auto _ : state) {
     f.potential.gradient(f.x, g);

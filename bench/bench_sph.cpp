@@ -3,7 +3,7 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/bench_common.hpp"
-#include "sph/wcsph.hpp"
+#include "solvers/wcsph/time_step_wcsph.hpp"
 
 namespace ipsph {
 

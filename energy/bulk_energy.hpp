@@ -1,10 +1,11 @@
 #pragma once
-// Bulk (incompressibility) energy, DESIGN §1:
+// Bulk (incompressibility) energy, docs/design.md §1:
 //   Psi = sum_i V0 (kappa / 2) e_i^2,   e_i = J_i - 1 (or min(J_i - 1, 0), compression only),
 //   plus the same for boundary samples near the fluid (see BulkSettings::boundary_energy),
 //   J_i = rho0 / rho_i with the SPH density of sph/density.hpp (boundary samples included).
-// Derivatives, with dJ_i = -(rho0 / rho_i^2) d rho_i:
-//   grad Psi_i = V0 kappa e_i dJ_i,
+// Derivatives, with dJ_i = -(rho0 / rho_i^2) d rho_i and the slope a_i = dPsi_i/drho_i =
+// -kappa V e_i rho0 / rho_i^2:
+//   grad Psi_i = V0 kappa e_i dJ_i = a_i d rho_i,
 //   hess Psi_i = V0 kappa [(chi_i + 2 e_i / J_i) dJ_i dJ_i^T - e_i (rho0 / rho_i^2) d2 rho_i],
 // chi_i = 1 where e_i is active. d2 rho_i is a sum of pair blocks [A -A; -A A] with
 // A = m hess W(x_i - x_j) (and A = rho0 V_b hess W for a boundary sample, on (i, i) only).
@@ -12,6 +13,8 @@
 // block projected in closed form (eigenvalues W'' along r_hat and W'/r across it).
 // Gauss-Newton: V0 kappa dJ_i dJ_i^T only. Both keep the rank-one term for particles just
 // outside the active set (J_i < 1 + margin), so Newton does not chatter on the active set.
+
+#include <vector>
 
 #include "energy/energy_term.hpp"
 
@@ -26,6 +29,10 @@ struct BulkSettings {
   // form (a_k + a_b) of fluid-fluid neighbours: half the force of pressure mirroring, so the
   // layer at the wall compresses twice as much (measured: floor force 0.49 of the weight).
   bool boundary_energy = true;
+  // A monotone active set within one time step: once a particle's row is in the Hessian it
+  // stays until the step ends, whatever its J, which stops Newton from cycling on particles
+  // that flip between compressed and free (docs/solver.md).
+  bool monotone_active_set = false;
 };
 
 template <int Dim>
@@ -35,15 +42,11 @@ class BulkEnergy : public EnergyTerm<Dim> {
   std::string name() const override { return "bulk"; }
   const BulkSettings& settings() const { return settings_; }
 
+  void begin_step(const StepStart<Dim>& step) override;
   double value(const ParticleState<Dim>& state) const override;
   void add_gradient(const ParticleState<Dim>& state, Eigen::VectorXd& gradient) const override;
   void add_hessian(const ParticleState<Dim>& state, double weight, HessianMode mode,
-                   HessianParts<Dim>& parts) const override;
-
-  /// Particles flagged here keep their rank-one term whatever their J (a monotone active set
-  /// within one time step: once a particle's row is in the model it stays, which stops
-  /// Newton from cycling on particles that flip between compressed and free). Null: none.
-  void set_sticky_rows(const std::vector<char>* sticky) { sticky_ = sticky; }
+                   StructuredHessian& hessian) override;
 
   /// e_i for a density.
   double strain(double density, double rest_density) const {
@@ -54,14 +57,36 @@ class BulkEnergy : public EnergyTerm<Dim> {
   double pressure(double density, double rest_density) const {
     return -settings_.bulk_modulus * strain(density, rest_density);
   }
+  /// weight * dPsi/drho = -weight kappa V e rho0 / rho^2 of a particle or sample of rest
+  /// volume `volume` at `density` (the one place this coefficient is formed).
+  double slope(double density, double rest_density, double volume, double weight = 1.0) const {
+    return -weight * (volume * settings_.bulk_modulus) * strain(density, rest_density) *
+           rest_density / (density * density);
+  }
 
  private:
+  /// The rows of the Gauss-Newton part: which particles and samples carry one, and their
+  /// rank-one coefficients (in units of V kappa).
+  struct ActiveRows {
+    std::vector<int> particles, samples;
+    std::vector<double> particle_coefficient, sample_coefficient;
+  };
+  double rank_one_coefficient(double J, double e, bool sticky, HessianMode mode) const;
+  ActiveRows active_rows(const ParticleState<Dim>& state, HessianMode mode) const;
+  void add_rows(const ParticleState<Dim>& state, double weight, const ActiveRows& active,
+                StructuredHessian& hessian) const;
+  void add_pair_blocks(const ParticleState<Dim>& state, double weight, bool project,
+                       StructuredHessian& hessian) const;
   void add_lumped_pair_blocks(const ParticleState<Dim>& state, double weight,
-                              HessianParts<Dim>& parts) const;
+                              StructuredHessian& hessian) const;
   bool samples_carry_energy(const ParticleState<Dim>& state) const;
-  std::vector<double> sample_pair_coefficients(const ParticleState<Dim>& state, double weight) const;
+  /// weight * dPsi/drho of every particle (pair coefficients of the gradient and Hessian).
+  std::vector<double> particle_slopes(const ParticleState<Dim>& state, double weight) const;
+  /// The same for the samples (empty when samples carry no energy; 0 without fluid nearby).
+  std::vector<double> sample_slopes(const ParticleState<Dim>& state, double weight) const;
+
   BulkSettings settings_;
-  const std::vector<char>* sticky_ = nullptr;
+  std::vector<char> sticky_;  // per particle: its row stays for the rest of the step
 };
 
 }  // namespace ipsph

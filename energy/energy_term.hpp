@@ -1,13 +1,15 @@
 #pragma once
-// One potential term Psi(x) of the incremental potential (DESIGN §1): value, gradient and a
-// Hessian added into the structured parts, plus the largest feasible step for terms that
-// restrict motion. Terms see the evaluation point through a ParticleState.
+// One potential term Psi(x) of the incremental potential (docs/design.md §1): value, gradient
+// and a Hessian added into the structured parts, plus, for terms that restrict motion, a
+// feasibility test and the largest feasible step. Terms see the evaluation point through a
+// ParticleState; a term with state of its own across a time step (the barrier's stiffness,
+// the bulk term's monotone active set) sets it in begin_step.
 
 #include <Eigen/Core>
 #include <limits>
 #include <string>
 
-#include "energy/hessian_parts.hpp"
+#include "common/structured_hessian.hpp"
 #include "energy/particle_state.hpp"
 
 namespace ipsph {
@@ -21,20 +23,34 @@ enum class HessianMode {
                  // blocks (keeps H = block diagonal + R^T W R, so the Schur step applies)
 };
 
+/// What a term may need to know when a time step begins.
+template <int Dim>
+struct StepStart {
+  const Points<Dim>& position;  // x^n, Dim by N
+  const Points<Dim>& velocity;  // v^n entering the potential (after the viscosity solve)
+  double dt;                    // h
+  double time_next;             // t^{n+1}, where the colliders are evaluated
+};
+
 template <int Dim>
 class EnergyTerm {
  public:
   virtual ~EnergyTerm() = default;
   virtual std::string name() const = 0;
+  /// Called once per time step before any evaluation.
+  virtual void begin_step(const StepStart<Dim>& /*step*/) {}
   virtual double value(const ParticleState<Dim>& state) const = 0;
   /// Adds dPsi/dx (flat, Dim N) into gradient.
   virtual void add_gradient(const ParticleState<Dim>& state, Eigen::VectorXd& gradient) const = 0;
-  /// Adds weight * d2Psi/dx2 into the structured parts.
+  /// Adds weight * d2Psi/dx2 into the structured parts (Dim blocks). May update the term's
+  /// per-step model (the bulk term's monotone active set remembers the rows it assembled).
   virtual void add_hessian(const ParticleState<Dim>& state, double weight, HessianMode mode,
-                           HessianParts<Dim>& parts) const = 0;
-  /// Largest alpha such that state.position + alpha * direction stays feasible for this term.
-  virtual double max_step(const ParticleState<Dim>& /*state*/,
-                          const Points<Dim>& /*direction*/) const {
+                           StructuredHessian& hessian) = 0;
+  /// False if positions x (at collider time `time`) lie where Psi is +inf.
+  virtual bool feasible(const Points<Dim>& /*x*/, double /*time*/) const { return true; }
+  /// Largest alpha such that x + alpha * direction stays feasible for this term.
+  virtual double max_step(const Points<Dim>& /*x*/, const Points<Dim>& /*direction*/,
+                          double /*time*/) const {
     return std::numeric_limits<double>::infinity();
   }
 };

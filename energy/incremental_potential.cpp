@@ -1,5 +1,7 @@
 #include "energy/incremental_potential.hpp"
 
+#include <chrono>
+
 namespace ipsph {
 
 namespace {
@@ -9,29 +11,35 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 }  // namespace
 
 template <int Dim>
+template <class Term>
+Term* IncrementalPotential<Dim>::add_term(std::unique_ptr<Term> term, bool step_squared) {
+  Term* raw = term.get();
+  terms_.push_back(WeightedTerm{std::move(term), step_squared});
+  return raw;
+}
+
+template <int Dim>
 IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
                                                 const PotentialSettings& settings)
-    : world_(world),
-      settings_(settings),
-      inertia_(world.fluid.mass),
-      state_(world),
-      probe_(world) {
-  if (world.has_gravity()) gravity_ = std::make_unique<GravityEnergy<Dim>>(world.fluid.mass, world.gravity);
-  bulk_ = std::make_unique<BulkEnergy<Dim>>(settings.bulk);
-  if (settings.monotone_active_set) bulk_->set_sticky_rows(&sticky_rows_);
-  state_.set_skin(settings.neighbor_skin * world.support_radius());
-  probe_.set_skin(settings.neighbor_skin * world.support_radius());
+    : world_(world), settings_(settings), state_(world), probe_(world) {
+  const double mass = world.fluid.mass;
+  add_term(std::make_unique<InertiaEnergy<Dim>>(mass), false);
+  if (world.has_gravity()) add_term(std::make_unique<GravityEnergy<Dim>>(mass, world.gravity), true);
+  BulkSettings bulk = settings.bulk;
+  bulk.monotone_active_set = settings.monotone_active_set;
+  bulk_ = add_term(std::make_unique<BulkEnergy<Dim>>(bulk), true);
   barrier_distance_ = settings.barrier_distance > 0 ? settings.barrier_distance : 0.5 * world.spacing;
   for (const Collider<Dim>& c : world.colliders)
-    barriers_.push_back(std::make_unique<BarrierEnergy<Dim>>(c, barrier_distance_, settings.barrier_stiffness));
+    barriers_.push_back(add_term(
+        std::make_unique<BarrierEnergy<Dim>>(c, barrier_distance_, settings.barrier_stiffness, mass), true));
+  state_.set_skin(settings.neighbor_skin * world.support_radius());
+  probe_.set_skin(settings.neighbor_skin * world.support_radius());
 }
 
 template <int Dim>
 std::vector<std::string> IncrementalPotential<Dim>::term_names() const {
-  std::vector<std::string> names = {inertia_.name()};
-  if (gravity_) names.push_back(gravity_->name());
-  names.push_back(bulk_->name());
-  for (const auto& b : barriers_) names.push_back(b->name());
+  std::vector<std::string> names;
+  for (const WeightedTerm& t : terms_) names.push_back(t.term->name());
   return names;
 }
 
@@ -39,14 +47,10 @@ template <int Dim>
 void IncrementalPotential<Dim>::begin_step(const Points<Dim>& position, const Points<Dim>& velocity,
                                            double dt, double time_next) {
   dt_ = dt;
-  inertia_.set_target(position + dt * velocity);
-  prediction_ = inertia_.target();
-  if (gravity_) prediction_.colwise() += dt * dt * world_.gravity;
-  // kappa_b = m / h^2 makes h^2 kappa_b b(d) = m b(d): the barrier scales like inertia.
-  for (auto& b : barriers_)
-    b->set_stiffness(settings_.barrier_stiffness > 0 ? settings_.barrier_stiffness
-                                                     : world_.fluid.mass / (dt * dt));
-  sticky_rows_.assign(position.cols(), 0);
+  const StepStart<Dim> step{position, velocity, dt, time_next};
+  for (WeightedTerm& t : terms_) t.term->begin_step(step);
+  prediction_ = position + dt * velocity;
+  if (world_.has_gravity()) prediction_.colwise() += dt * dt * world_.gravity;
   state_.time = probe_.time = time_next;
   state_.valid = probe_.valid = false;
 }
@@ -59,16 +63,12 @@ const ParticleState<Dim>& IncrementalPotential<Dim>::state_at(const Points<Dim>&
 
 template <int Dim>
 double IncrementalPotential<Dim>::value(const Points<Dim>& x) {
-  // Feasibility first: no neighbour search for a point the barrier rejects.
-  for (const auto& b : barriers_)
-    for (int i = 0; i < x.cols(); ++i)
-      if (b->collider().distance(x.col(i), state_.time) <= 0) return std::numeric_limits<double>::infinity();
+  // Feasibility first: no neighbour search for a point a barrier rejects.
+  for (const WeightedTerm& t : terms_)
+    if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
   const ParticleState<Dim>& s = state_at(x);
-  const double h2 = dt_ * dt_;
-  double e = inertia_.value(s);
-  if (gravity_) e += h2 * gravity_->value(s);
-  e += h2 * bulk_->value(s);
-  for (const auto& b : barriers_) e += h2 * b->value(s);
+  double e = 0;
+  for (const WeightedTerm& t : terms_) e += weight(t) * t.term->value(s);
   return e;
 }
 
@@ -76,38 +76,30 @@ template <int Dim>
 void IncrementalPotential<Dim>::gradient(const Points<Dim>& x, Eigen::VectorXd& gradient) {
   const ParticleState<Dim>& s = state_at(x);
   const auto start = std::chrono::steady_clock::now();
-  const double h2 = dt_ * dt_;
+  // Terms of equal weight are summed first and scaled once (consecutive in the list).
   gradient.setZero(Dim * x.cols());
-  Eigen::VectorXd part = Eigen::VectorXd::Zero(gradient.size());
-  inertia_.add_gradient(s, gradient);
-  if (gravity_) gravity_->add_gradient(s, part);
-  bulk_->add_gradient(s, part);
-  for (const auto& b : barriers_) b->add_gradient(s, part);
-  gradient += h2 * part;
+  for (size_t k = 0; k < terms_.size();) {
+    const double w = weight(terms_[k]);
+    weighted_gradient_.setZero(gradient.size());
+    for (; k < terms_.size() && weight(terms_[k]) == w; ++k) terms_[k].term->add_gradient(s, weighted_gradient_);
+    gradient += w * weighted_gradient_;
+  }
   assembly_seconds_ += seconds_since(start);
 }
 
 template <int Dim>
-void IncrementalPotential<Dim>::hessian(const Points<Dim>& x, HessianParts<Dim>& parts) {
+void IncrementalPotential<Dim>::hessian(const Points<Dim>& x, StructuredHessian& hessian) {
   const ParticleState<Dim>& s = state_at(x);
   const auto start = std::chrono::steady_clock::now();
-  const double h2 = dt_ * dt_;
-  parts.reset(s.size());
-  inertia_.add_hessian(s, 1.0, settings_.hessian_mode, parts);
-  bulk_->add_hessian(s, h2, settings_.hessian_mode, parts);
-  for (const auto& b : barriers_) b->add_hessian(s, h2, settings_.hessian_mode, parts);
-  if (settings_.monotone_active_set)
-    for (int i : parts.row_particle)
-      if (i >= 0) sticky_rows_[i] = 1;  // sample rows (negative) are not sticky
+  hessian.reset(Dim, s.size());
+  for (WeightedTerm& t : terms_) t.term->add_hessian(s, weight(t), settings_.hessian_mode, hessian);
   assembly_seconds_ += seconds_since(start);
 }
 
 template <int Dim>
 double IncrementalPotential<Dim>::max_step(const Points<Dim>& x, const Points<Dim>& p) {
   double alpha = std::numeric_limits<double>::infinity();
-  if (barriers_.empty()) return alpha;
-  const ParticleState<Dim>& s = state_at(x);
-  for (const auto& b : barriers_) alpha = std::min(alpha, b->max_step(s, p));
+  for (const WeightedTerm& t : terms_) alpha = std::min(alpha, t.term->max_step(x, p, state_.time));
   return alpha;
 }
 
@@ -124,8 +116,7 @@ double IncrementalPotential<Dim>::max_density_change(const Points<Dim>& x, const
 template <int Dim>
 double IncrementalPotential<Dim>::min_boundary_distance(const Points<Dim>& x) {
   double d = std::numeric_limits<double>::infinity();
-  for (const auto& b : barriers_)
-    for (int i = 0; i < x.cols(); ++i) d = std::min(d, b->collider().distance(x.col(i), state_.time));
+  for (const BarrierEnergy<Dim>* b : barriers_) d = std::min(d, b->min_distance(x, state_.time));
   return d;
 }
 

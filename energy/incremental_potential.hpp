@@ -1,10 +1,14 @@
 #pragma once
-// The incremental potential of one implicit Euler step (DESIGN §1):
-//   E(x) = 1/2 sum_i m |x_i - (x^n_i + h v^n_i)|^2 + h^2 sum_terms Psi_term(x),
-// summing only the terms the scene configures (gravity, bulk, one barrier per collider).
-// Evaluations share a cached ParticleState (neighbours, densities) for the last point seen.
+// The incremental potential of one implicit Euler step (docs/design.md §1):
+//   E(x) = sum_k w_k Psi_k(x),  w = 1 for inertia 1/2 sum_i m |x_i - (x^n_i + h v^n_i)|^2,
+//                               w = h^2 for every other term (gravity, bulk, one barrier per
+//                               collider),
+// a list of only the terms the scene configures. Value, gradient, Hessian and the feasible
+// step bound loop over that list; the weight is applied here and nowhere else (to a term's
+// value and gradient by the potential, to its Hessian by passing it in, since it scales the
+// structured rows). Evaluations share a cached ParticleState (neighbours, densities) for
+// the last point seen.
 
-#include <chrono>
 #include <memory>
 #include <string>
 #include <vector>
@@ -18,8 +22,8 @@ namespace ipsph {
 struct PotentialSettings {
   BulkSettings bulk;
   HessianMode hessian_mode = HessianMode::gauss_newton;
-  double barrier_distance = 0;   // d_hat, m (0: spacing / 2)
-  double barrier_stiffness = 0;  // kappa_b (0: mass / h^2, set each step)
+  double barrier_distance = 0;      // d_hat, m (0: spacing / 2)
+  double barrier_stiffness = 0;     // kappa_b (0: mass / h^2, set each step)
   bool monotone_active_set = true;  // bulk rows, once in a step's Hessian, stay for the step
   double neighbor_skin = 0;         // Verlet skin as a fraction of r_s (0: exact lists)
 };
@@ -42,8 +46,8 @@ class IncrementalPotential {
 
   double value(const Points<Dim>& x);  // +inf where infeasible
   void gradient(const Points<Dim>& x, Eigen::VectorXd& gradient);
-  void hessian(const Points<Dim>& x, HessianParts<Dim>& parts);
-  /// Largest alpha keeping x + alpha p feasible for every barrier (inf without colliders).
+  void hessian(const Points<Dim>& x, StructuredHessian& hessian);
+  /// Largest alpha keeping x + alpha p feasible for every term (inf without colliders).
   double max_step(const Points<Dim>& x, const Points<Dim>& p);
   /// max_i |rho_i(x + p) - rho_i(x)| / rho0 (one density evaluation at x + p).
   double max_density_change(const Points<Dim>& x, const Points<Dim>& p);
@@ -52,7 +56,7 @@ class IncrementalPotential {
 
   const ParticleState<Dim>& state_at(const Points<Dim>& x);
   const BulkEnergy<Dim>& bulk() const { return *bulk_; }
-  const std::vector<std::unique_ptr<BarrierEnergy<Dim>>>& barriers() const { return barriers_; }
+  const std::vector<BarrierEnergy<Dim>*>& barriers() const { return barriers_; }
   double barrier_distance() const { return barrier_distance_; }
 
   double neighbor_seconds() const { return state_.neighbor_seconds + probe_.neighbor_seconds; }
@@ -60,16 +64,24 @@ class IncrementalPotential {
   double assembly_seconds() const { return assembly_seconds_; }
 
  private:
+  /// A term and whether h^2 weights it (all but inertia).
+  struct WeightedTerm {
+    std::unique_ptr<EnergyTerm<Dim>> term;
+    bool step_squared;
+  };
+  double weight(const WeightedTerm& t) const { return t.step_squared ? dt_ * dt_ : 1.0; }
+  template <class Term>
+  Term* add_term(std::unique_ptr<Term> term, bool step_squared);
+
   const World<Dim>& world_;
   PotentialSettings settings_;
   double dt_ = 0, barrier_distance_ = 0;
   Points<Dim> prediction_;
-  InertiaEnergy<Dim> inertia_;
-  std::unique_ptr<GravityEnergy<Dim>> gravity_;
-  std::unique_ptr<BulkEnergy<Dim>> bulk_;
-  std::vector<std::unique_ptr<BarrierEnergy<Dim>>> barriers_;
+  std::vector<WeightedTerm> terms_;
+  BulkEnergy<Dim>* bulk_ = nullptr;          // in terms_
+  std::vector<BarrierEnergy<Dim>*> barriers_;  // in terms_
   ParticleState<Dim> state_, probe_;
-  std::vector<char> sticky_rows_;
+  Eigen::VectorXd weighted_gradient_;  // scratch: the gradient of one weight group
   double assembly_seconds_ = 0;
 };
 

@@ -14,6 +14,9 @@ class InertiaEnergy : public EnergyTerm<Dim> {
   const Points<Dim>& target() const { return target_; }
 
   std::string name() const override { return "inertia"; }
+  void begin_step(const StepStart<Dim>& step) override {
+    target_ = step.position + step.dt * step.velocity;
+  }
   double value(const ParticleState<Dim>& state) const override {
     return 0.5 * mass_ * (state.position - target_).squaredNorm();
   }
@@ -21,9 +24,10 @@ class InertiaEnergy : public EnergyTerm<Dim> {
     const Points<Dim> diff = mass_ * (state.position - target_);
     gradient += Eigen::Map<const Eigen::VectorXd>(diff.data(), diff.size());
   }
-  void add_hessian(const ParticleState<Dim>&, double weight, HessianMode,
-                   HessianParts<Dim>& parts) const override {
-    for (Mat<Dim>& block : parts.blocks) block += weight * mass_ * Mat<Dim>::Identity();
+  void add_hessian(const ParticleState<Dim>& state, double weight, HessianMode,
+                   StructuredHessian& hessian) override {
+    for (int i = 0; i < state.size(); ++i)
+      hessian.block<Dim>(i) += weight * mass_ * Mat<Dim>::Identity();
   }
 
  private:
@@ -43,7 +47,7 @@ class GravityEnergy : public EnergyTerm<Dim> {
   void add_gradient(const ParticleState<Dim>& state, Eigen::VectorXd& gradient) const override {
     for (int i = 0; i < state.size(); ++i) gradient.template segment<Dim>(Dim * i) -= mass_ * gravity_;
   }
-  void add_hessian(const ParticleState<Dim>&, double, HessianMode, HessianParts<Dim>&) const override {}
+  void add_hessian(const ParticleState<Dim>&, double, HessianMode, StructuredHessian&) override {}
 
  private:
   double mass_;

@@ -1,7 +1,11 @@
 #include "energy/viscosity_energy.hpp"
 
 #include <Eigen/IterativeLinearSolvers>
-#include <omp.h>
+
+#include <stdexcept>
+#include <string>
+
+#include "energy/assembly.hpp"
 
 namespace ipsph {
 
@@ -14,7 +18,7 @@ Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim
   const double eps2 = 0.01 * smoothing * smoothing;
   const double factor = 2.0 * (Dim + 2) * viscosity_;
   const Points<Dim>& x = state.position;
-  std::vector<std::vector<Eigen::Triplet<double>>> local(omp_get_max_threads());
+  ThreadTriplets triplets;
   auto coefficient = [&](const Vec<Dim>& r, double partner_mass, Vec<Dim>& dir) {
     const double len = r.norm();
     if (len <= 0) return 0.0;
@@ -23,11 +27,6 @@ Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim
   };
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    auto& out = local[omp_get_thread_num()];
-    auto add = [&](int a, int b, const Mat<Dim>& block) {
-      for (int r = 0; r < Dim; ++r)
-        for (int c = 0; c < Dim; ++c) out.emplace_back(Dim * a + r, Dim * b + c, block(r, c));
-    };
     Mat<Dim> self = Mat<Dim>::Zero();
     // Each pair once from each side: row i gets +k on (i,i) and -k on (i,j).
     state.fluid_neighbors.for_each(i, [&](int j) {
@@ -35,7 +34,7 @@ Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim
       const double k = coefficient(Vec<Dim>(x.col(i) - x.col(j)), m, dir);
       const Mat<Dim> block = k * dir * dir.transpose();
       self += block;
-      add(i, j, -block);
+      triplets.add<Dim>(i, j, Mat<Dim>(-block));
     });
     if (state.has_boundary()) {
       state.boundary_neighbors.for_each(i, [&](int b) {
@@ -45,10 +44,10 @@ Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim
         self += k * dir * dir.transpose();
       });
     }
-    add(i, i, self);
+    triplets.add<Dim>(i, i, self);
   }
   std::vector<Eigen::Triplet<double>> all;
-  for (auto& v : local) all.insert(all.end(), v.begin(), v.end());
+  triplets.gather(all);
   Eigen::SparseMatrix<double> K(Dim * n, Dim * n);
   K.setFromTriplets(all.begin(), all.end());
   return K;
@@ -67,6 +66,10 @@ int ViscosityEnergy<Dim>::implicit_update(const ParticleState<Dim>& state, doubl
   const Eigen::VectorXd rhs = m * v;
   const Eigen::VectorXd guess = v;
   v = cg.solveWithGuess(rhs, guess);
+  if (cg.info() != Eigen::Success || !v.allFinite())
+    throw std::runtime_error("the implicit viscosity solve (conjugate gradients) did not converge: " +
+                             std::to_string(cg.iterations()) + " iterations, relative residual " +
+                             std::to_string(cg.error()));
   return static_cast<int>(cg.iterations());
 }
 

@@ -1,5 +1,5 @@
 #pragma once
-// Viscosity as a dissipation potential in the velocity (DESIGN §1, optional terms):
+// Viscosity as a dissipation potential in the velocity (docs/design.md §1, optional terms):
 //   D(v) = 1/2 sum_pairs k_ij ((v_i - v_j) . r_hat_ij)^2 + 1/2 sum_(i,b) k_ib (v_i . r_hat_ib)^2,
 //   k_ij = -2 (d + 2) nu m_i m_j / rho0 * W'(r) r / (r^2 + 0.01 h^2)  (>= 0, W' <= 0),
 // whose force -dD/dv_i is the SPH Laplacian viscosity of Morris et al. (1997); boundary
@@ -29,7 +29,8 @@ class ViscosityEnergy {
     return 0.5 * v.dot(matrix(state) * v);
   }
 
-  /// v* = (M + h K)^{-1} M v (M = m I); returns the CG iterations used.
+  /// v* = (M + h K)^{-1} M v (M = m I); returns the CG iterations used. Throws
+  /// std::runtime_error if CG does not reach its tolerance (the velocity is then unusable).
   int implicit_update(const ParticleState<Dim>& state, double dt, Points<Dim>& velocity) const;
 
  private:

@@ -90,7 +90,11 @@ Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& h) {
     const Eigen::SparseMatrix<double> WR = h.weights.asDiagonal() * R;
     H += Eigen::SparseMatrix<double>(R.transpose()) * WR;
   }
-  if (h.has_extra()) H += h.extra;
+  if (h.has_extra()) {
+    Eigen::SparseMatrix<double> extra(h.size(), h.size());
+    extra.setFromTriplets(h.extra.begin(), h.extra.end());
+    H += extra;
+  }
   H.makeCompressed();
   return H;
 }

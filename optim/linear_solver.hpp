@@ -4,7 +4,7 @@
 //
 //  - FullCholeskyStep assembles H = B + R^T W R + extra and factorizes it with CHOLMOD
 //    (supernodal LL^T), reusing the symbolic analysis while the pattern does not change.
-//  - SchurCholeskyStep uses the Woodbury identity (DESIGN §2b): with the active rows a,
+//  - SchurCholeskyStep uses the Woodbury identity (docs/design.md §2b): with the active rows a,
 //      S = W_a^{-1} + R_a B^{-1} R_a^T,  S lambda = R_a B^{-1} (-g),  p = B^{-1} (-g - R_a^T lambda),
 //    one unknown per active row; S is factorized with CHOLMOD. Requires extra = 0.
 

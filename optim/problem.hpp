@@ -6,21 +6,9 @@
 #include <Eigen/Sparse>
 #include <limits>
 
+#include "common/structured_hessian.hpp"
+
 namespace ipsph {
-
-/// A PSD Hessian in the structured form H = blockdiag(B_i) + R^T diag(w) R + extra
-/// (DESIGN §2b): B_i dense block_size^2 blocks on the diagonal, R an m by n sparse matrix of
-/// rows with weights w >= 0, `extra` an optional symmetric sparse part (empty: 0 by 0).
-struct StructuredHessian {
-  int block_size = 1;
-  Eigen::MatrixXd blocks;                             // block_size by n: block i = columns of i
-  Eigen::SparseMatrix<double, Eigen::RowMajor> rows;  // m by n
-  Eigen::VectorXd weights;                            // m
-  Eigen::SparseMatrix<double> extra;                  // n by n or empty
-
-  int size() const { return static_cast<int>(blocks.cols()); }
-  bool has_extra() const { return extra.rows() > 0 && extra.nonZeros() > 0; }
-};
 
 class Problem {
  public:

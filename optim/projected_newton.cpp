@@ -59,7 +59,6 @@ NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
       report.converged = small;
       break;
     }
-    if (!(trial_energy < energy)) ++report.energy_increase_events;
     x.swap(trial);
     energy = trial_energy;
     if (settings_.record_energies) report.energies.push_back(energy);

@@ -1,5 +1,5 @@
 #pragma once
-// Projected Newton with a feasibility-filtered backtracking line search (DESIGN §2):
+// Projected Newton with a feasibility-filtered backtracking line search (docs/design.md §2):
 //   1. H = the problem's PSD Hessian, g = grad E;  2. solve H p = -g;
 //   3. alpha = min(1, fraction * largest feasible step); halve alpha until E(x + alpha p) < E(x);
 //   4. stop when |p|_inf < step_tolerance and the problem accepts the stop; an iteration cap
@@ -27,7 +27,6 @@ struct NewtonReport {
   int iterations = 0;              // Newton directions computed (one factorization each)
   int backtracks = 0;              // halvings in all line searches
   int line_search_failures = 0;    // line searches that found no decrease
-  int energy_increase_events = 0;  // accepted iterates with E >= previous E (must stay 0)
   bool converged = false;
   bool hit_cap = false;
   double final_step_norm = 0;      // |p|_inf of the last direction

@@ -51,4 +51,19 @@ struct World {
   }
 };
 
+/// Number of particles of x at or beyond a collider surface (distance <= 0) at time t.
+template <int Dim>
+int count_penetrations(const World<Dim>& world, const Points<Dim>& x, double t) {
+  int count = 0;
+  for (int i = 0; i < x.cols(); ++i) {
+    for (const Collider<Dim>& c : world.colliders) {
+      if (c.distance(x.col(i), t) <= 0) {
+        ++count;
+        break;
+      }
+    }
+  }
+  return count;
+}
+
 }  // namespace ipsph

@@ -9,7 +9,7 @@
 #include <string>
 #include <type_traits>
 
-#include "energy/hessian_parts.hpp"
+#include "common/structured_hessian.hpp"
 #include "sph/sampling.hpp"
 #include "sph/world.hpp"
 
@@ -50,11 +50,11 @@ Eigen::VectorXd flat(const Points<Dim>& x) {
 
 /// Dense H = blockdiag(B_i) + R^T diag(w) R + extra, for checks on small cases.
 template <int Dim>
-Eigen::MatrixXd dense_hessian(const HessianParts<Dim>& parts) {
-  const int n = Dim * static_cast<int>(parts.blocks.size());
+Eigen::MatrixXd dense_hessian(const StructuredHessian& parts) {
+  const int n = parts.size();
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
-  for (size_t i = 0; i < parts.blocks.size(); ++i)
-    H.template block<Dim, Dim>(Dim * i, Dim * i) += parts.blocks[i];
+  for (int i = 0; i < parts.nodes(); ++i)
+    H.template block<Dim, Dim>(Dim * i, Dim * i) += parts.block<Dim>(i);
   if (parts.rows.rows() > 0) {
     const Eigen::MatrixXd R = Eigen::MatrixXd(parts.rows);
     H += R.transpose() * parts.weights.asDiagonal() * R;

@@ -247,7 +247,7 @@ void expect_coverage(const World<Dim>& world, const Points<Dim>& x, bool need_co
 
 /// A term seen as a Differentiable: ParticleState::update at every point.
 template <int Dim>
-Differentiable term_function(const EnergyTerm<Dim>& term, ParticleState<Dim>& state,
+Differentiable term_function(EnergyTerm<Dim>& term, ParticleState<Dim>& state,
                              HessianMode mode = HessianMode::exact) {
   Differentiable f;
   f.value = [&term, &state](const Eigen::VectorXd& x) {
@@ -262,10 +262,10 @@ Differentiable term_function(const EnergyTerm<Dim>& term, ParticleState<Dim>& st
   };
   f.hessian = [&term, &state, mode](const Eigen::VectorXd& x) {
     state.update(as_points<Dim>(x));
-    HessianParts<Dim> parts;
-    parts.reset(state.size());
+    StructuredHessian parts;
+    parts.reset(Dim, state.size());
     term.add_hessian(state, 1.0, mode, parts);
-    return dense_hessian(parts);
+    return dense_hessian<Dim>(parts);
   };
   return f;
 }
@@ -512,9 +512,9 @@ void check_incremental_potential(bool compression_only, unsigned seed) {
     return g;
   };
   f.hessian = [&potential](const Eigen::VectorXd& y) {
-    HessianParts<Dim> parts;
+    StructuredHessian parts;
     potential.hessian(as_points<Dim>(y), parts);
-    return dense_hessian(parts);
+    return dense_hessian<Dim>(parts);
   };
   const auto e = check_derivatives(f, flat(x), fd_step);
   expect_derivatives_match(e, fd_step, Dim);

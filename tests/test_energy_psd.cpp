@@ -69,16 +69,16 @@ Spectrum spectrum(const Eigen::MatrixXd& H) {
 
 /// The term's own Hessian (weight 1) at x in the given mode.
 template <int Dim>
-Eigen::MatrixXd term_hessian(const EnergyTerm<Dim>& term, ParticleState<Dim>& state,
+Eigen::MatrixXd term_hessian(EnergyTerm<Dim>& term, ParticleState<Dim>& state,
                              HessianMode mode, bool expect_nonnegative_weights) {
-  HessianParts<Dim> parts;
-  parts.reset(state.size());
+  StructuredHessian parts;
+  parts.reset(Dim, state.size());
   term.add_hessian(state, 1.0, mode, parts);
   if (expect_nonnegative_weights && parts.weights.size() > 0) {
     // The structured form's contract (optim/problem.hpp): w >= 0.
     EXPECT_GE(parts.weights.minCoeff(), 0.0) << "negative row weight in a PSD Hessian mode";
   }
-  return dense_hessian(parts);
+  return dense_hessian<Dim>(parts);
 }
 
 template <class T>
@@ -253,13 +253,13 @@ TYPED_TEST(EnergyPsd, IncrementalPotentialIsAtLeastTheMass) {
     settings.hessian_mode = mode;
     IncrementalPotential<Dim> potential(world, settings);
     potential.begin_step(all, world.fluid.velocity, 0.005, 0.005);
-    HessianParts<Dim> parts;
+    StructuredHessian parts;
     potential.hessian(all, parts);
     // Gauss-Newton and lumped keep the structure the Schur step needs: no extra part.
     if (mode != HessianMode::projected) {
       EXPECT_TRUE(parts.extra.empty());
     }
-    const Spectrum s = spectrum(dense_hessian(parts));
+    const Spectrum s = spectrum(dense_hessian<Dim>(parts));
     EXPECT_GE(s.smallest, world.fluid.mass - psd_tolerance * s.largest);
     EXPECT_GT(s.largest, 1e3 * world.fluid.mass);  // the bulk and barrier parts are there
   }

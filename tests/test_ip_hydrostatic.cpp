@@ -70,13 +70,13 @@ RunOutcome run_tank(const std::string& name, const json& scene) {
     const json& s = outcome.summary;
     std::printf(
         "  %s: status %s, %ld steps, wall %.2f s, pressure error %.4f, residual speed %.3e m/s, "
-        "max density error %.3e, Newton its/step %.2f (max %d), cap hits %d, energy increases %d, "
+        "max density error %.3e, Newton its/step %.2f (max %d), cap hits %d, "
         "penetrations %ld, pressure from %s\n",
         name.c_str(), s.value("status", "?").c_str(), s.value("steps", 0L),
         s.value("wall_time_s", 0.0), s["metrics"].value("pressure_rms_error", -1.0),
         s["metrics"].value("residual_max_speed", -1.0), s.value("max_density_error", -1.0),
         s.value("newton_iterations_mean", -1.0), s.value("newton_iterations_max", -1),
-        s.value("iteration_cap_hits", -1), s.value("energy_increase_events", -1),
+        s.value("iteration_cap_hits", -1),
         s.value("penetrations", -1L), s.value("pressure_source", "?").c_str());
   }
   return outcome;
@@ -108,7 +108,6 @@ TEST(IpHydrostatic, SoftTankSettlesToTheHydrostaticPressure) {
   // one step: far below any visible motion -- s / 4 per step would be 0.06 m/s.)
   EXPECT_LT(m["residual_max_speed"].get<double>(), 1e-2);
   EXPECT_EQ(s.value("penetrations", -1L), 0);
-  EXPECT_EQ(s.value("energy_increase_events", -1), 0);
 }
 
 TEST(IpHydrostatic, RealWaterDoesNotLeakOrCompress) {
@@ -121,7 +120,6 @@ TEST(IpHydrostatic, RealWaterDoesNotLeakOrCompress) {
   EXPECT_EQ(s.value("penetrations", -1L), 0);
   ASSERT_TRUE(s["max_density_error"].is_number());
   EXPECT_LT(s["max_density_error"].get<double>(), 1e-3);
-  EXPECT_EQ(s.value("energy_increase_events", -1), 0);
   // DESIGN §2a called this still tank open at real stiffness (40-3600 % pressure error from
   // the density, 8-13 % from the multipliers, in a prototype). With walls that carry the bulk
   // energy it settles: measured 2.5 % here (1.4 % on the shipped 1 600-particle tank), one

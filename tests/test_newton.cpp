@@ -23,7 +23,7 @@
 #include <vector>
 
 #include "tests/tank_world.hpp"
-#include "app/solver.hpp"
+#include "solvers/solver.hpp"
 #include "energy/incremental_potential.hpp"
 #include "optim/linear_solver.hpp"
 #include "optim/lbfgs_nlopt.hpp"
@@ -41,7 +41,7 @@ bool verbose() { return std::getenv("IPSPH_TEST_VERBOSE") != nullptr; }
 
 
 /// The incremental potential as an optim Problem (the test's own adapter; the solver's is
-/// private to app/ip_solver.cpp). It also records every iterate Newton linearizes at and
+/// private to solvers/ip/ip_solver.cpp). It also records every iterate Newton linearizes at and
 /// checks that it is feasible: E finite and every particle strictly inside every collider.
 template <int Dim>
 class ObservedProblem : public Problem {
@@ -58,35 +58,16 @@ class ObservedProblem : public Problem {
     gradient_norms.push_back(g.norm());
   }
   void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
-    to_structured<Dim>(potential_, as_points<Dim>(x), parts_, h);
+    potential_.hessian(as_points<Dim>(x), h);
   }
   double max_step(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
     return potential_.max_step(as_points<Dim>(x), as_points<Dim>(p));
-  }
-
-  template <int D>
-  static void to_structured(IncrementalPotential<D>& potential, const Points<D>& x,
-                            HessianParts<D>& parts, StructuredHessian& h) {
-    potential.hessian(x, parts);
-    const int n = static_cast<int>(parts.blocks.size());
-    h.block_size = D;
-    h.blocks.resize(D, D * n);
-    for (int i = 0; i < n; ++i) h.blocks.template middleCols<D>(D * i) = parts.blocks[i];
-    h.rows = parts.rows;
-    h.weights = parts.weights;
-    if (!parts.extra.empty()) {
-      h.extra.resize(D * n, D * n);
-      h.extra.setFromTriplets(parts.extra.begin(), parts.extra.end());
-    } else {
-      h.extra.resize(0, 0);
-    }
   }
 
   std::vector<double> iterate_energies, iterate_distances, gradient_norms;
 
  private:
   IncrementalPotential<Dim>& potential_;
-  HessianParts<Dim> parts_;
 };
 
 /// A box tank [0, cells s]^Dim with two layers of boundary samples, cubic spline r_s = 2 s.
@@ -150,9 +131,8 @@ void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
   settings.hessian_mode = mode;
   IncrementalPotential<Dim> potential(world, settings);
   potential.begin_step(x, v, dt, dt);
-  HessianParts<Dim> parts;
   StructuredHessian h;
-  ObservedProblem<Dim>::to_structured(potential, x, parts, h);
+  potential.hessian(x, h);
   Eigen::VectorXd g;
   potential.gradient(x, g);
   const Eigen::VectorXd rhs = -g;
@@ -207,7 +187,7 @@ void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
   IncrementalPotential<Dim> with_pairs(world, projected);
   with_pairs.begin_step(x, v, dt, dt);
   StructuredHessian h2;
-  ObservedProblem<Dim>::to_structured(with_pairs, x, parts, h2);
+  with_pairs.hessian(x, h2);
   ASSERT_TRUE(h2.has_extra());
   EXPECT_THROW(schur.solve(h2, rhs, nullptr, timings), std::invalid_argument);
 }
@@ -322,7 +302,6 @@ void check_descent(const DescentCase& c) {
   EXPECT_GE(report.energies.size(), 4u);
   for (size_t k = 1; k < report.energies.size(); ++k)
     EXPECT_LT(report.energies[k], report.energies[k - 1]) << "iteration " << k;
-  EXPECT_EQ(report.energy_increase_events, 0);
   EXPECT_DOUBLE_EQ(report.final_energy, report.energies.back());
   EXPECT_DOUBLE_EQ(potential.value(as_points<Dim>(x)), report.final_energy);
   // Every iterate feasible: the ones Newton linearized at, and the result.

@@ -21,7 +21,7 @@
 #include "app/metrics.hpp"
 #include "app/run.hpp"
 #include "scenes/build_world.hpp"
-#include "sph/wcsph.hpp"
+#include "solvers/wcsph/time_step_wcsph.hpp"
 
 namespace ipsph {
 namespace {

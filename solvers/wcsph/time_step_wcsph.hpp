@@ -1,5 +1,5 @@
 #pragma once
-// Weakly compressible SPH (the baseline, DESIGN §3).
+// Weakly compressible SPH (the baseline, docs/design.md §3).
 //
 // Tait equation of state p = B ((rho/rho0)^gamma - 1), gamma = 7, clamped at p >= 0
 // (Monaghan 1994; Becker & Teschner 2007), with B = rho0 c^2 / gamma: c from the bulk modulus
@@ -59,9 +59,5 @@ class TimeStepWcsph {
   Points<Dim> acceleration_;
   double max_acceleration_ = 0;
 };
-
-/// Number of particles at or beyond a collider surface (distance <= 0) at time t.
-template <int Dim>
-int count_penetrations(const World<Dim>& world, const Points<Dim>& x, double t);
 
 }  // namespace ipsph

@@ -1,6 +1,7 @@
 #pragma once
 // What the run loop needs of a time stepper: the step it wants, one step, the fields to write
-// and its own columns and summary figures. WCSPH and the IP solver both implement it.
+// and its own columns and summary figures. Every solver of solvers/ implements it and is
+// created by name from the registry below.
 
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -38,7 +39,11 @@ class Solver {
   virtual void add_summary(nlohmann::json& /*summary*/) const {}
 };
 
-/// Creates a solver by name ("wcsph" or "ip"); dt_override > 0 fixes the step.
+/// Names the registry knows, in the order `--help` lists them.
+std::vector<std::string> solver_names();
+
+/// Creates a solver by name (see solver_names()); dt_override > 0 fixes the step.
+/// Throws std::invalid_argument for an unknown name.
 template <int Dim>
 std::unique_ptr<Solver<Dim>> make_solver(const std::string& name, World<Dim>& world,
                                          const Scene& scene, double dt_override);

@@ -1,4 +1,4 @@
-#include "sph/wcsph.hpp"
+#include "solvers/wcsph/time_step_wcsph.hpp"
 
 #include <cmath>
 #include <limits>
@@ -133,23 +133,7 @@ WcsphStepStats TimeStepWcsph<Dim>::step(double t, double dt) {
   return stats;
 }
 
-template <int Dim>
-int count_penetrations(const World<Dim>& world, const Points<Dim>& x, double t) {
-  int count = 0;
-  for (int i = 0; i < x.cols(); ++i) {
-    for (const Collider<Dim>& c : world.colliders) {
-      if (c.distance(x.col(i), t) <= 0) {
-        ++count;
-        break;
-      }
-    }
-  }
-  return count;
-}
-
 template class TimeStepWcsph<2>;
 template class TimeStepWcsph<3>;
-template int count_penetrations(const World<2>&, const Points<2>&, double);
-template int count_penetrations(const World<3>&, const Points<3>&, double);
 
 }  // namespace ipsph

@@ -1,8 +1,7 @@
-// Adapter of the WCSPH time step (sph/wcsph.hpp) to the run loop.
-#include <stdexcept>
+// Adapter of the WCSPH time step (solvers/wcsph/time_step_wcsph.hpp) to the run loop.
+#include "solvers/wcsph/wcsph_solver.hpp"
 
-#include "app/solver.hpp"
-#include "sph/wcsph.hpp"
+#include "solvers/wcsph/time_step_wcsph.hpp"
 
 namespace ipsph {
 
@@ -57,17 +56,11 @@ class WcsphSolver : public Solver<Dim> {
 };
 
 template <int Dim>
-std::unique_ptr<Solver<Dim>> make_ip_solver(World<Dim>& world, const Scene& scene, double dt);
-
-template <int Dim>
-std::unique_ptr<Solver<Dim>> make_solver(const std::string& name, World<Dim>& world,
-                                         const Scene& scene, double dt_override) {
-  if (name == "wcsph") return std::make_unique<WcsphSolver<Dim>>(world, scene.wcsph, dt_override);
-  if (name == "ip") return make_ip_solver<Dim>(world, scene, dt_override);
-  throw std::invalid_argument("unknown solver '" + name + "' (expected wcsph or ip)");
+std::unique_ptr<Solver<Dim>> make_wcsph_solver(World<Dim>& world, const Scene& scene, double fixed_dt) {
+  return std::make_unique<WcsphSolver<Dim>>(world, scene.wcsph, fixed_dt);
 }
 
-template std::unique_ptr<Solver<2>> make_solver(const std::string&, World<2>&, const Scene&, double);
-template std::unique_ptr<Solver<3>> make_solver(const std::string&, World<3>&, const Scene&, double);
+template std::unique_ptr<Solver<2>> make_wcsph_solver(World<2>&, const Scene&, double);
+template std::unique_ptr<Solver<3>> make_wcsph_solver(World<3>&, const Scene&, double);
 
 }  // namespace ipsph

@@ -1,0 +1,278 @@
+// The IP solver: glue between energy/ (the potential) and optim/ (the minimizer), which know
+// nothing of each other, plus the split viscosity solve and the step's statistics.
+#include "solvers/ip/ip_solver.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "energy/viscosity_energy.hpp"
+#include "optim/lbfgs_nlopt.hpp"
+#include "optim/projected_newton.hpp"
+#include "solvers/ip/ip_stats.hpp"
+#include "solvers/ip/potential_problem.hpp"
+#include "sph/density.hpp"
+
+namespace ipsph {
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+HessianMode hessian_mode(const std::string& name) {
+  if (name == "gauss_newton") return HessianMode::gauss_newton;
+  if (name == "projected") return HessianMode::projected;
+  if (name == "lumped") return HessianMode::lumped;
+  throw std::invalid_argument("unknown hessian model '" + name + "' (expected gauss_newton, lumped or projected)");
+}
+
+PotentialSettings potential_settings(const Scene& scene) {
+  PotentialSettings p;
+  p.bulk.bulk_modulus = scene.fluid.bulk_modulus;
+  p.bulk.compression_only = scene.ip.compression_only;
+  p.bulk.active_margin = scene.ip.active_margin;
+  p.bulk.boundary_energy = scene.ip.boundary_energy;
+  p.hessian_mode = hessian_mode(scene.ip.hessian);
+  p.barrier_distance = scene.ip.barrier_distance;
+  p.barrier_stiffness = scene.ip.barrier_stiffness;
+  p.monotone_active_set = scene.ip.monotone_active_set;
+  p.neighbor_skin = scene.ip.neighbor_skin;
+  return p;
+}
+
+/// The Schur path needs the Gauss-Newton structure; the projected model has pair blocks.
+std::string linear_name(const Scene& scene) {
+  return scene.ip.hessian == "projected" ? std::string("full") : scene.ip.linear;
+}
+
+/// Characteristic speed of a scene: the fastest initial particle or the free-fall speed over
+/// the fluid's height, whichever is larger (docs/design.md §2a: the velocity bound of the
+/// stop rule scales with it).
+template <int Dim>
+double characteristic_speed(const World<Dim>& world, double dt) {
+  const Points<Dim>& x = world.fluid.position;
+  const int up = world.has_gravity() ? 1 : 0;
+  const double height = x.row(up).maxCoeff() - x.row(up).minCoeff() + world.spacing;
+  const double v0 = world.fluid.velocity.cols() ? world.fluid.velocity.colwise().norm().maxCoeff() : 0.0;
+  const double speed = std::max(v0, std::sqrt(2.0 * world.gravity.norm() * height));
+  return speed > 0 ? speed : world.spacing / dt;
+}
+
+template <int Dim>
+class IpSolver : public Solver<Dim> {
+ public:
+  IpSolver(World<Dim>& world, const Scene& scene, double dt)
+      : world_(world),
+        settings_(scene.ip),
+        dt_(dt > 0 ? dt : scene.ip.dt),
+        potential_(world, potential_settings(scene)),
+        newton_(NewtonSettings{}, make_newton_step_solver(linear_name(scene))),
+        problem_(potential_, scene.ip.density_tolerance),
+        use_lbfgs_(scene.ip.minimizer == "lbfgs"),
+        start_inertial_(scene.ip.start_point == "inertial"),
+        fail_on_cap_(scene.ip.on_max_iterations == "fail") {
+    newton_.settings().max_iterations = settings_.max_iterations;
+    characteristic_speed_ = characteristic_speed(world, dt_);
+    pressure_.assign(world.fluid.size(), 0.0);
+    const double viscosity = scene.fluid.viscosity + scene.ip.numerical_viscosity;
+    if (viscosity > 0) viscosity_ = std::make_unique<ViscosityEnergy<Dim>>(viscosity);
+  }
+
+  std::string name() const override { return "ip"; }
+
+  double preferred_dt(double) override {
+    double dt = dt_;
+    if (settings_.max_displacement > 0) {
+      const double v_max = world_.fluid.velocity.cols() ? world_.fluid.velocity.colwise().norm().maxCoeff() : 0.0;
+      if (v_max > 0) dt = std::min(dt, settings_.max_displacement * world_.support_radius() / v_max);
+    }
+    return dt;
+  }
+
+  StepResult step(double t, double dt) override {
+    FluidParticles<Dim>& fluid = world_.fluid;
+    const Points<Dim> x_old = fluid.position;
+    StepResult r;
+    NewtonReport report;
+    try {
+      const Points<Dim> velocity = viscous_velocity(x_old, dt);
+      potential_.begin_step(x_old, velocity, dt, t + dt);
+      Eigen::VectorXd x = start_point(x_old, velocity, dt);
+      report = minimize(x, t, r);
+      fluid.position = as_points<Dim>(x);
+      fluid.velocity = (fluid.position - x_old) / dt;
+    } catch (const std::exception& e) {
+      r.failed = true;
+      r.finite = fluid.position.allFinite();
+      r.message = std::string("Newton solve failed at t = ") + std::to_string(t) + ": " + e.what();
+      return r;
+    }
+    stats_.add(report);
+    stats_.min_boundary_distance =
+        std::min(stats_.min_boundary_distance, potential_.min_boundary_distance(fluid.position));
+    const ParticleState<Dim>& state = potential_.state_at(fluid.position);
+    density_error(state.density, world_.rest_density, r.max_density_error, r.mean_density_error);
+    update_pressure(state, report, dt);
+    finish(r, report, t, dt);
+    return r;
+  }
+
+  void fields(std::vector<double>& density, std::vector<double>& pressure) override {
+    const ParticleState<Dim>& state = potential_.state_at(world_.fluid.position);
+    density = state.density;
+    if (stats_.steps == 0) {
+      pressure.resize(density.size());
+      for (size_t i = 0; i < density.size(); ++i)
+        pressure[i] = potential_.bulk().pressure(density[i], world_.rest_density);
+    } else {
+      pressure = pressure_;
+    }
+  }
+
+  std::vector<std::string> extra_columns() const override {
+    return {"newton_iterations", "final_step_velocity", "line_search_backtracks", "iteration_cap_hit", "cfl"};
+  }
+
+  void add_summary(nlohmann::json& summary) const override;
+
+ private:
+  /// v^n after the split implicit viscosity solve (v^n itself without viscosity).
+  Points<Dim> viscous_velocity(const Points<Dim>& x_old, double dt) {
+    Points<Dim> velocity = world_.fluid.velocity;
+    if (!viscosity_) return velocity;
+    const auto start = std::chrono::steady_clock::now();
+    stats_.viscosity_iterations += viscosity_->implicit_update(potential_.state_at(x_old), dt, velocity);
+    stats_.viscosity_s += seconds_since(start);
+    return velocity;
+  }
+
+  /// Newton's start: the feasible point nearest the inertial target x^n + h v^n (or the
+  /// prediction with gravity) along the segment from x^n.
+  Eigen::VectorXd start_point(const Points<Dim>& x_old, const Points<Dim>& velocity, double dt) {
+    const Points<Dim> toward =
+        (start_inertial_ ? Points<Dim>(x_old + dt * velocity) : potential_.prediction()) - x_old;
+    const double alpha = std::min(1.0, 0.9 * potential_.max_step(x_old, toward));
+    Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(x_old.data(), x_old.size());
+    x += alpha * Eigen::Map<const Eigen::VectorXd>(toward.data(), toward.size());
+    return x;
+  }
+
+  /// Minimizes E from x (overwritten). An L-BFGS failure is recorded in r.
+  NewtonReport minimize(Eigen::VectorXd& x, double t, StepResult& r) {
+    const double dt = potential_.dt();
+    const double speed_scale = std::max(dt * world_.gravity.norm(), characteristic_speed_);
+    newton_.settings().step_tolerance = settings_.velocity_tolerance * speed_scale * dt;
+    if (!use_lbfgs_) return newton_.minimize(problem_, x);
+    // The comparison minimizer: same E and grad E, no Hessian (docs/design.md §2).
+    LbfgsSettings lbfgs;
+    lbfgs.step_tolerance = newton_.settings().step_tolerance;
+    const LbfgsReport l = minimize_lbfgs(problem_, x, lbfgs);
+    NewtonReport report;
+    report.iterations = l.evaluations;
+    report.converged = l.converged;
+    report.final_energy = l.final_energy;
+    if (!l.converged) {
+      r.failed = true;
+      r.message = "L-BFGS (NLopt) stopped with '" + l.result + "' at t = " + std::to_string(t) +
+                  (l.error.empty() ? "" : ": " + l.error);
+    }
+    return report;
+  }
+
+  /// Pressure: from the last Newton multipliers where they exist (docs/design.md §2b),
+  ///   p_i = kappa max(1 - J_i, 0) - lambda_i / (h^2 V0)  at the last linearization point,
+  /// else kappa (1 - J_i) from the density.
+  void update_pressure(const ParticleState<Dim>& state, const NewtonReport& report, double dt) {
+    const double h2v = dt * dt * world_.fluid.rest_volume;
+    for (int i = 0; i < state.size(); ++i)
+      pressure_[i] = potential_.bulk().pressure(state.density[i], world_.rest_density);
+    multiplier_pressure_ = report.multipliers.size() > 0;
+    if (!multiplier_pressure_) return;
+    const std::vector<int>& rows = problem_.row_owner();
+    const std::vector<double>& rho = problem_.linearization_density();
+    for (size_t k = 0; k < rows.size() && k < static_cast<size_t>(report.multipliers.size()); ++k) {
+      const int i = rows[k];
+      if (i < 0) continue;  // a boundary sample's row
+      pressure_[i] = potential_.bulk().pressure(rho[i], world_.rest_density) - report.multipliers[k] / h2v;
+    }
+  }
+
+  /// The step's columns and its verdict.
+  void finish(StepResult& r, const NewtonReport& report, double t, double dt) const {
+    const FluidParticles<Dim>& fluid = world_.fluid;
+    r.finite = r.finite && fluid.position.allFinite() && fluid.velocity.allFinite();
+    r.max_speed = r.finite ? fluid.velocity.colwise().norm().maxCoeff() : 0.0;
+    r.penetrations = count_penetrations(world_, fluid.position, t + dt);
+    r.extra = {static_cast<double>(report.iterations), report.final_step_norm / dt,
+               static_cast<double>(report.backtracks), report.hit_cap ? 1.0 : 0.0,
+               r.max_speed * dt / world_.support_radius()};
+    if (r.failed) return;  // the minimizer's message stands
+    if (!r.finite) {
+      r.failed = true;
+      r.message = "non-finite particle state";
+    } else if (report.hit_cap && fail_on_cap_) {
+      r.failed = true;
+      r.message = "Newton hit the iteration cap (" + std::to_string(settings_.max_iterations) +
+                  ") at t = " + std::to_string(t);
+    }
+  }
+
+  World<Dim>& world_;
+  IpSettings settings_;
+  double dt_;
+  IncrementalPotential<Dim> potential_;
+  ProjectedNewton newton_;
+  PotentialProblem<Dim> problem_;
+  bool use_lbfgs_, start_inertial_, fail_on_cap_;
+  std::unique_ptr<ViscosityEnergy<Dim>> viscosity_;
+  double characteristic_speed_ = 1;
+  std::vector<double> pressure_;
+  bool multiplier_pressure_ = false;
+  IpStats stats_;
+};
+
+template <int Dim>
+void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
+  std::vector<std::string> terms = potential_.term_names();
+  if (viscosity_) terms.push_back(viscosity_->name());
+  summary["energy_terms"] = terms;
+  if (viscosity_) {
+    summary["viscosity"] = {{"kinematic_viscosity", viscosity_->viscosity()},
+                            {"cg_iterations_total", stats_.viscosity_iterations},
+                            {"seconds", stats_.viscosity_s}};
+  }
+  stats_.write(summary);
+  summary["neighbor_rebuilds"] = potential_.neighbor_rebuilds();
+  summary["pressure_source"] = multiplier_pressure_ ? "newton_multipliers" : "density";
+  summary["timing"] = {{"neighbors_s", potential_.neighbor_seconds()},
+                       {"assembly_s", potential_.assembly_seconds()},
+                       {"hessian_and_gradient_s", stats_.hessian_s},
+                       {"factorization_s", stats_.factorization_s},
+                       {"symbolic_analysis_s", stats_.analysis_s},
+                       {"solve_s", stats_.solve_s},
+                       {"line_search_s", stats_.line_search_s}};
+  summary["ip"] = {{"dt", dt_},
+                   {"hessian", settings_.hessian},
+                   {"linear", newton_.linear_solver().name()},
+                   {"minimizer", settings_.minimizer},
+                   {"compression_only", settings_.compression_only},
+                   {"velocity_tolerance", settings_.velocity_tolerance},
+                   {"characteristic_speed", characteristic_speed_},
+                   {"density_tolerance", settings_.density_tolerance},
+                   {"max_iterations", settings_.max_iterations},
+                   {"barrier_distance", potential_.barrier_distance()}};
+}
+
+}  // namespace
+
+template <int Dim>
+std::unique_ptr<Solver<Dim>> make_ip_solver(World<Dim>& world, const Scene& scene, double dt) {
+  return std::make_unique<IpSolver<Dim>>(world, scene, dt);
+}
+
+template std::unique_ptr<Solver<2>> make_ip_solver(World<2>&, const Scene&, double);
+template std::unique_ptr<Solver<3>> make_ip_solver(World<3>&, const Scene&, double);
+
+}  // namespace ipsph

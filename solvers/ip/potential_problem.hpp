@@ -1,0 +1,53 @@
+#pragma once
+// The incremental potential (energy/) seen as an optim::Problem: the glue between the
+// potential and the minimizer, which know nothing of each other. Positions travel as flat
+// vectors (Dim N) on the optim side and as Dim by N matrices on the energy side, mapped
+// without copies.
+
+#include "energy/incremental_potential.hpp"
+#include "optim/problem.hpp"
+
+namespace ipsph {
+
+template <int Dim>
+Eigen::Map<const Points<Dim>> as_points(const Eigen::VectorXd& x) {
+  return Eigen::Map<const Points<Dim>>(x.data(), Dim, x.size() / Dim);
+}
+
+template <int Dim>
+class PotentialProblem : public Problem {
+ public:
+  /// density_tolerance > 0: Newton may stop only once a step changes no density by more than
+  /// density_tolerance rho0 (docs/design.md §2a).
+  PotentialProblem(IncrementalPotential<Dim>& potential, double density_tolerance)
+      : potential_(potential), density_tolerance_(density_tolerance) {}
+
+  double value(const Eigen::VectorXd& x) override { return potential_.value(as_points<Dim>(x)); }
+  void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    potential_.gradient(as_points<Dim>(x), g);
+  }
+  void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
+    potential_.hessian(as_points<Dim>(x), h);
+    row_owner_ = h.row_owner;
+    linearization_density_ = potential_.state_at(as_points<Dim>(x)).density;
+  }
+  double max_step(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
+    return potential_.max_step(as_points<Dim>(x), as_points<Dim>(p));
+  }
+  bool accept_stop(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
+    if (!(density_tolerance_ > 0)) return true;
+    return potential_.max_density_change(as_points<Dim>(x), as_points<Dim>(p)) <= density_tolerance_;
+  }
+  /// Owner of each row of the last Hessian: the particle, or -1 - b for boundary sample b.
+  const std::vector<int>& row_owner() const { return row_owner_; }
+  /// Densities at the point of the last Hessian (where the last multipliers belong).
+  const std::vector<double>& linearization_density() const { return linearization_density_; }
+
+ private:
+  IncrementalPotential<Dim>& potential_;
+  double density_tolerance_;
+  std::vector<int> row_owner_;
+  std::vector<double> linearization_density_;
+};
+
+}  // namespace ipsph
