@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Newton iterations per step of the IP solver on the 2D dam break at real water stiffness,
-# for every Hessian model and step: the table of DESIGN §2a, measured on this code.
+# for every Hessian model and step: the table of docs/design.md §2a, measured on this code.
 # Usage: bash bench/ip_newton_sweep.sh [OUT_DIR] [THREADS]    (writes OUT_DIR/newton_sweep.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -50,7 +50,7 @@ h_CFL = λ r_s / (c + v_max) the step WCSPH takes at the scene's stiffness (λ t
 | solver | knob | default values |
 |---|---|---|
 | IP | time step h (`--dts`) | up to 5 steps, geometric, at least a factor 2 apart, from h_CFL up to the output interval (the largest step the run loop takes: steps land on output times). When the output interval exceeds 81 h_CFL (real stiffness), the 5 steps are the interval divided by 81, 27, 9, 3 and 1. Rounded to 3 digits. |
-| IP | Newton density tolerance ε_ρ, `solvers.ip.density_tolerance` (`--tolerances`) | the scene's (default 1e-3) at every step; 10 times it at the middle step and the next larger one, where the iterations pile up (DESIGN §2a: the tolerance trades compression for iterations). |
+| IP | Newton density tolerance ε_ρ, `solvers.ip.density_tolerance` (`--tolerances`) | the scene's (default 1e-3) at every step; 10 times it at the middle step and the next larger one, where the iterations pile up (docs/design.md §2a: the tolerance trades compression for iterations). |
 | WCSPH | CFL factor λ, `solvers.wcsph.cfl` (`--cfls`) | 0.1, 0.2, 0.4 |
 | WCSPH | stiffness | (a) the scene's κ (`solvers.wcsph.sound_speed` = 0: c = √(κ/ρ0)); (b) the usual artificial sound speed c = 10 v_max (`solvers.wcsph.sound_speed` = 10 v_max), left out when it is within 1 % of the scene's c or v_max = 0. |
 
@@ -76,7 +76,7 @@ defaults; the swept fields override a `--set` of the same field.
   `reference_position_rms_frames` is the same over every output frame after t = 0,
   sqrt(mean over frames of rms_k²) (`reference_frames` of them). Both are in metres and, in
   the `_per_spacing` columns, in particle spacings. The reference is a run of the same
-  discretization (DESIGN §6), so this error measures what the time step, the tolerance and
+  discretization (docs/design.md §6), so this error measures what the time step, the tolerance and
   WCSPH's compressibility change, not the spatial error. Where particles splash and mix,
   neighbouring runs may swap particles locally, which this particle-wise measure counts as an
   error of about a spacing even between well-converged runs.
