@@ -2,124 +2,18 @@
 // Builds the World a solver runs on from a parsed Scene: fluid particles on a lattice with
 // calibrated mass, colliders, and boundary samples only where the scene has colliders.
 
-#include <stdexcept>
-#include <string>
-
 #include "scenes/scene.hpp"
-#include "sph/neighbor_search.hpp"
-#include "sph/sampling.hpp"
+#include "sph/neighbor_search.hpp"  // morton_order: callers reorder the world the same way
 #include "sph/world.hpp"
 
 namespace ipsph {
 
+/// The world of `scene` (Dim = scene.dimension), fluid particles along a space-filling curve.
+/// Throws std::invalid_argument if the blocks hold no particle.
 template <int Dim>
-Vec<Dim> to_vec(const std::vector<double>& v, const Vec<Dim>& fallback = Vec<Dim>::Zero()) {
-  if (v.empty()) return fallback;
-  if (static_cast<int>(v.size()) != Dim) throw std::invalid_argument("vector of wrong dimension");
-  Vec<Dim> out;
-  for (int d = 0; d < Dim; ++d) out[d] = v[d];
-  return out;
-}
+World<Dim> build_world(const Scene& scene);
 
-template <int Dim>
-World<Dim> build_world(const Scene& scene) {
-  World<Dim> world;
-  const double s = scene.particle_spacing;
-  world.spacing = s;
-  world.kernel = Kernel<Dim>(kernel_type_from_string(scene.kernel), scene.support_radius_factor * s);
-  world.rest_density = scene.fluid.rest_density;
-  world.bulk_modulus = scene.fluid.bulk_modulus;
-  world.viscosity = scene.fluid.viscosity;
-  world.gravity = to_vec<Dim>(scene.gravity);
-
-  // Fluid: lattice blocks; mass from the lattice kernel sum so an interior particle has rho0.
-  std::vector<Vec<Dim>> x, v;
-  for (const FluidBlock& block : scene.blocks) {
-    std::vector<Vec<Dim>> points;
-    Vec<Dim> center;
-    if (block.shape == "sphere") {
-      center = to_vec<Dim>(block.center);
-      points = sample_ball<Dim>(center, block.radius, s);
-    } else {
-      const Vec<Dim> lo = to_vec<Dim>(block.min), hi = to_vec<Dim>(block.max);
-      center = 0.5 * (lo + hi);
-      points = sample_box<Dim>(lo, hi, s);
-    }
-    const Vec<Dim> v0 = to_vec<Dim>(block.velocity);
-    Mat<Dim> grad = Mat<Dim>::Zero();
-    if (!block.velocity_gradient.empty())
-      for (int r = 0; r < Dim; ++r)
-        for (int c = 0; c < Dim; ++c) grad(r, c) = block.velocity_gradient[r * Dim + c];
-    for (const Vec<Dim>& p : points) {
-      // Flow around an obstacle: lattice points inside (or within s/4 of) a sphere are skipped.
-      bool inside_obstacle = false;
-      for (const ColliderSpec& c : scene.colliders)
-        if (c.type == "sphere" && (p - to_vec<Dim>(c.center)).norm() < c.radius + 0.25 * s)
-          inside_obstacle = true;
-      if (inside_obstacle) continue;
-      x.push_back(p);
-      v.push_back(v0 + grad * (p - center));
-    }
-  }
-  const int n = static_cast<int>(x.size());
-  if (n == 0) throw std::invalid_argument(scene.file + ": the fluid blocks contain no particle");
-  world.fluid.position.resize(Dim, n);
-  world.fluid.velocity.resize(Dim, n);
-  world.fluid.id.resize(n);
-  for (int i = 0; i < n; ++i) {
-    world.fluid.position.col(i) = x[i];
-    world.fluid.velocity.col(i) = v[i];
-    world.fluid.id[i] = i;
-  }
-  world.fluid.mass = world.rest_density / lattice_kernel_sum(world.kernel, s);
-  world.fluid.rest_volume = world.fluid.mass / world.rest_density;
-
-  // Colliders and their boundary samples (lattice continuation, volume = rest volume).
-  const int layers = static_cast<int>(std::ceil(world.support_radius() / s - 1e-9));
-  const Vec<Dim> fluid_lo = world.fluid.position.rowwise().minCoeff();
-  const Vec<Dim> fluid_hi = world.fluid.position.rowwise().maxCoeff();
-  std::vector<Vec<Dim>> samples;
-  std::vector<int> owner;
-  for (const ColliderSpec& spec : scene.colliders) {
-    Collider<Dim> c;
-    c.velocity = to_vec<Dim>(spec.velocity);
-    std::vector<Vec<Dim>> pts;
-    if (spec.type == "box") {
-      c.type = ColliderType::box_container;
-      c.min = to_vec<Dim>(spec.min);
-      c.max = to_vec<Dim>(spec.max);
-      if (spec.boundary_samples) pts = sample_box_container<Dim>(c.min, c.max, s, layers);
-    } else if (spec.type == "sphere") {
-      c.type = ColliderType::sphere;
-      c.center = to_vec<Dim>(spec.center);
-      c.radius = spec.radius;
-      if (spec.boundary_samples) pts = sample_sphere_obstacle<Dim>(c.center, c.radius, s, layers);
-    } else if (spec.type == "half_space") {
-      c.type = ColliderType::half_space;
-      c.normal = to_vec<Dim>(spec.normal).normalized();
-      c.point = to_vec<Dim>(spec.point);
-      // Sampled under the region the fluid can reach: its bounding box grown by its own size.
-      const Vec<Dim> grow = (fluid_hi - fluid_lo).cwiseMax(Vec<Dim>::Constant(s)) +
-                            Vec<Dim>::Constant(2 * world.support_radius());
-      if (spec.boundary_samples)
-        pts = sample_half_space<Dim>(c.normal, c.point, fluid_lo - grow, fluid_hi + grow, s, layers);
-    } else {
-      throw std::invalid_argument(scene.file + ": unknown collider type '" + spec.type + "'");
-    }
-    for (const Vec<Dim>& p : pts) {
-      samples.push_back(p);
-      owner.push_back(static_cast<int>(world.colliders.size()));
-    }
-    world.colliders.push_back(c);
-  }
-  world.boundary.position.resize(Dim, static_cast<int>(samples.size()));
-  world.boundary.volume.assign(samples.size(), world.fluid.rest_volume);
-  world.boundary.collider = owner;
-  for (size_t b = 0; b < samples.size(); ++b) world.boundary.position.col(b) = samples[b];
-
-  // Fluid particles along a space-filling curve (locality of neighbour loops and matrices).
-  world.fluid.permute(morton_order<Dim>(world.fluid.position, world.support_radius()));
-  return world;
-}
+extern template World<2> build_world<2>(const Scene&);
+extern template World<3> build_world<3>(const Scene&);
 
 }  // namespace ipsph
