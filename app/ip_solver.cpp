@@ -1,6 +1,6 @@
-// The IP solver (DESIGN §1-2): one implicit Euler step = one minimization of the incremental
-// potential by projected Newton. Glue between energy/ (the potential) and optim/ (the
-// minimizer), which know nothing of each other.
+// The IP solver (docs/design.md §1-2): one implicit Euler step = one minimization of the
+// incremental potential by projected Newton. Glue between energy/ (the potential) and optim/
+// (the minimizer), which know nothing of each other.
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -68,11 +68,13 @@ class PotentialProblem : public Problem {
   std::vector<double> linearization_density_;
 };
 
-HessianMode hessian_mode(const std::string& name) {
-  if (name == "gauss_newton") return HessianMode::gauss_newton;
-  if (name == "projected") return HessianMode::projected;
-  if (name == "lumped") return HessianMode::lumped;
-  throw std::invalid_argument("unknown hessian model '" + name + "' (expected gauss_newton, lumped or projected)");
+HessianMode hessian_mode(IpHessianModel model) {
+  switch (model) {
+    case IpHessianModel::gauss_newton: return HessianMode::gauss_newton;
+    case IpHessianModel::projected: return HessianMode::projected;
+    case IpHessianModel::lumped: return HessianMode::lumped;
+  }
+  throw std::invalid_argument("unknown hessian model");
 }
 
 PotentialSettings potential_settings(const Scene& scene) {
@@ -103,7 +105,7 @@ class IpSolver : public Solver<Dim> {
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
     // Characteristic speed: the fastest initial particle or the free-fall speed over the
-    // fluid's height, whichever is larger (DESIGN §2a: the velocity bound scales with it).
+    // fluid's height, whichever is larger (the velocity bound scales with it, docs/design.md §2a).
     const Points<Dim>& x = world.fluid.position;
     const double height = x.row(world.has_gravity() ? 1 : 0).maxCoeff() - x.row(world.has_gravity() ? 1 : 0).minCoeff() + world.spacing;
     const double v0 = world.fluid.velocity.cols() ? world.fluid.velocity.colwise().norm().maxCoeff() : 0.0;
@@ -116,7 +118,8 @@ class IpSolver : public Solver<Dim> {
 
   static std::string linear_name(const Scene& scene) {
     // The Schur path needs the Gauss-Newton structure; the projected model has pair blocks.
-    return scene.ip.hessian == "projected" ? std::string("full") : scene.ip.linear;
+    return scene.ip.hessian == IpHessianModel::projected ? to_string(IpLinearSolve::full)
+                                                          : to_string(scene.ip.linear);
   }
 
   std::string name() const override { return "ip"; }
@@ -144,7 +147,7 @@ class IpSolver : public Solver<Dim> {
     newton_.settings().step_tolerance = settings_.velocity_tolerance * speed_scale * dt;
 
     // Start from the feasible point nearest the prediction along x^n -> x_tilde.
-    const Points<Dim> toward = (settings_.start_point == "inertial"
+    const Points<Dim> toward = (settings_.start_point == IpStartPoint::inertial
                                     ? Points<Dim>(x_old + dt * velocity)
                                     : potential_.prediction()) - x_old;
     const double alpha = std::min(1.0, 0.9 * potential_.max_step(x_old, toward));
@@ -154,8 +157,8 @@ class IpSolver : public Solver<Dim> {
     StepResult r;
     NewtonReport report;
     try {
-      if (settings_.minimizer == "lbfgs") {
-        // The comparison minimizer: same E and grad E, no Hessian (DESIGN §2).
+      if (settings_.minimizer == IpMinimizer::lbfgs) {
+        // The comparison minimizer: same E and grad E, no Hessian (docs/design.md §2).
         LbfgsSettings lbfgs;
         lbfgs.step_tolerance = newton_.settings().step_tolerance;
         const LbfgsReport l = minimize_lbfgs(problem_, x, lbfgs);
@@ -196,7 +199,7 @@ class IpSolver : public Solver<Dim> {
 
     const ParticleState<Dim>& state = potential_.state_at(fluid.position);
     density_error(state.density, world_.rest_density, r.max_density_error, r.mean_density_error);
-    // Pressure: from the last Newton multipliers where they exist (DESIGN §2b),
+    // Pressure: from the last Newton multipliers where they exist (docs/design.md §2b),
     //   p_i = kappa max(1 - J_i, 0) - lambda_i / (h^2 V0)  at the last linearization point,
     // else kappa (1 - J_i) from the density.
     const double h2v = dt * dt * world_.fluid.rest_volume;
@@ -223,7 +226,7 @@ class IpSolver : public Solver<Dim> {
     } else if (!r.finite) {
       r.failed = true;
       r.message = "non-finite particle state";
-    } else if (report.hit_cap && settings_.on_max_iterations == "fail") {
+    } else if (report.hit_cap && settings_.on_max_iterations == OnIterationCap::fail) {
       r.failed = true;
       r.message = "Newton hit the iteration cap (" + std::to_string(settings_.max_iterations) +
                   ") at t = " + std::to_string(t);
@@ -275,9 +278,9 @@ class IpSolver : public Solver<Dim> {
                          {"solve_s", solve_s_},
                          {"line_search_s", line_search_s_}};
     summary["ip"] = {{"dt", dt_},
-                     {"hessian", settings_.hessian},
+                     {"hessian", to_string(settings_.hessian)},
                      {"linear", newton_.linear_solver().name()},
-                     {"minimizer", settings_.minimizer},
+                     {"minimizer", to_string(settings_.minimizer)},
                      {"compression_only", settings_.compression_only},
                      {"velocity_tolerance", settings_.velocity_tolerance},
                      {"characteristic_speed", characteristic_speed_},

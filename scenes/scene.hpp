@@ -2,12 +2,8 @@
 // The scene: everything a run needs, parsed from JSON (see docs/scenes.md). Vectors have the
 // scene's dimension (2 or 3); the simulation converts them to fixed-size vectors.
 
-#include <map>
-#include <optional>
 #include <string>
 #include <vector>
-
-#include "sph/world.hpp"
 
 namespace ipsph {
 
@@ -18,61 +14,114 @@ struct FluidMaterial {
 };
 
 struct FluidBlock {
-  std::string shape = "box";           // "box" or "sphere" (a disk in 2D)
-  std::vector<double> min, max;        // box
-  std::vector<double> center;          // sphere
-  double radius = 0;                   // sphere
-  std::vector<double> velocity;        // initial velocity (default 0)
-  std::vector<double> velocity_gradient;  // optional Dim*Dim row-major L: v = velocity + L (x - center)
+  std::string shape = "box";     // "box" or "sphere" (a disk in 2D)
+  std::vector<double> min, max;  // box
+  std::vector<double> center;    // sphere
+  double radius = 0;             // sphere
+  std::vector<double> velocity;  // initial velocity (default 0)
+  // Optional Dim*Dim row-major L: v = velocity + L (x - center).
+  std::vector<double> velocity_gradient;
 };
 
 struct ColliderSpec {
-  std::string type;                     // "box", "sphere", "half_space"
-  std::vector<double> min, max;         // box container
-  std::vector<double> center;           // sphere obstacle
+  std::string type;              // "box", "sphere", "half_space"
+  std::vector<double> min, max;  // box container
+  std::vector<double> center;    // sphere obstacle
   double radius = 0;
-  std::vector<double> normal, point;    // half-space
-  std::vector<double> velocity;         // prescribed velocity (default 0)
-  bool boundary_samples = true;         // sample ghost particles for the density
+  std::vector<double> normal, point;  // half-space
+  std::vector<double> velocity;       // prescribed velocity (default 0)
+  bool boundary_samples = true;       // sample ghost particles for the density
 };
 
+/// The section `solvers.wcsph`: the weakly compressible baseline's parameters.
+struct WcsphSettings {
+  double cfl = 0.4;                    // h <= cfl * r_s / (c + |v|max)
+  double sound_speed = 0;              // m/s; 0: c = sqrt(bulk_modulus / rest_density)
+  double artificial_viscosity = 0.05;  // Monaghan alpha
+  double xsph = 0.0;                   // XSPH epsilon
+  double max_density_error = 0.5;      // a run above this compression stops as failed
+  double max_dt = 0;                   // optional cap on the step (0: the output interval)
+  bool clamp_pressure = true;          // p >= 0 (no tension); off for closed drops
+};
+
+/// Hessian model of the bulk term (solvers.ip.hessian); the IP solver maps it onto energy's.
+enum class IpHessianModel { gauss_newton, lumped, projected };
+/// How the Newton system is solved (solvers.ip.linear).
+enum class IpLinearSolve { schur, full };
+/// Where Newton starts (solvers.ip.start_point): x^n + h v^n, or x^n + h v^n + h^2 g.
+enum class IpStartPoint { inertial, prediction };
+/// The minimizer of the incremental potential (solvers.ip.minimizer).
+enum class IpMinimizer { newton, lbfgs };
+/// What a step that hits the iteration cap does (solvers.ip.on_max_iterations).
+enum class OnIterationCap { continue_run, fail };
+
+/// A value of a setting and the word the scene format spells it with.
+template <typename Enum>
+struct Spelling {
+  Enum value;
+  const char* word;
+};
+
+// Each setting's words, in the order the parser's error messages list them.
+inline const std::vector<Spelling<IpHessianModel>> ip_hessian_words = {
+    {IpHessianModel::gauss_newton, "gauss_newton"},
+    {IpHessianModel::lumped, "lumped"},
+    {IpHessianModel::projected, "projected"}};
+inline const std::vector<Spelling<IpLinearSolve>> ip_linear_words = {
+    {IpLinearSolve::schur, "schur"}, {IpLinearSolve::full, "full"}};
+inline const std::vector<Spelling<IpStartPoint>> ip_start_point_words = {
+    {IpStartPoint::prediction, "prediction"}, {IpStartPoint::inertial, "inertial"}};
+inline const std::vector<Spelling<IpMinimizer>> ip_minimizer_words = {
+    {IpMinimizer::newton, "newton"}, {IpMinimizer::lbfgs, "lbfgs"}};
+inline const std::vector<Spelling<OnIterationCap>> on_iteration_cap_words = {
+    {OnIterationCap::continue_run, "continue"}, {OnIterationCap::fail, "fail"}};
+
+// The word of each value, as the scene file and summary.json spell it.
+std::string to_string(IpHessianModel model);
+std::string to_string(IpLinearSolve solve);
+std::string to_string(IpStartPoint start);
+std::string to_string(IpMinimizer minimizer);
+std::string to_string(OnIterationCap policy);
+
+/// The section `solvers.ip`: the incremental-potential solver's parameters.
 struct IpSettings {
-  double dt = 0.002;                   // fixed step, s
-  std::string hessian = "gauss_newton";  // "gauss_newton" or "projected"
-  std::string linear = "schur";        // "schur" or "full"
-  std::string start_point = "inertial";  // Newton's start: "inertial" x^n + h v^n or "prediction" x^n + h v^n + h^2 g
-  std::string minimizer = "newton";    // "newton" (projected Newton) or "lbfgs" (NLopt, comparison)
-  bool compression_only = true;        // clamp (J - 1) at 0 from above
-  double active_margin = 0.01;         // keep the Gauss-Newton term for J < 1 + margin
-  bool boundary_energy = true;         // boundary samples carry the bulk energy too
-  bool monotone_active_set = true;     // a bulk row, once in a step's Hessian, stays for the step
-  double neighbor_skin = 0;            // Verlet-list skin as a fraction of r_s (0: exact lists)
-  double velocity_tolerance = 0.01;    // fraction of max(h|g|, characteristic speed)
-  double density_tolerance = 1e-3;     // eps_rho: the step changes no density by more than this
+  double dt = 0.002;  // fixed step, s
+  IpHessianModel hessian = IpHessianModel::gauss_newton;
+  IpLinearSolve linear = IpLinearSolve::schur;  // the projected model always solves in full
+  IpStartPoint start_point = IpStartPoint::inertial;
+  IpMinimizer minimizer = IpMinimizer::newton;  // lbfgs: NLopt, for comparison
+  bool compression_only = true;                 // clamp (J - 1) at 0 from above
+  double active_margin = 0.01;                  // keep the Gauss-Newton term for J < 1 + margin
+  bool boundary_energy = true;                  // boundary samples carry the bulk energy too
+  bool monotone_active_set = true;   // a bulk row, once in a step's Hessian, stays for the step
+  double neighbor_skin = 0;          // Verlet-list skin as a fraction of r_s (0: exact lists)
+  double velocity_tolerance = 0.01;  // fraction of max(h|g|, characteristic speed)
+  double density_tolerance = 1e-3;   // eps_rho: the step changes no density by more than this
   int max_iterations = 100;
-  std::string on_max_iterations = "continue";  // "continue" or "fail"
-  double barrier_distance = 0;         // d_hat, m (0: spacing / 2)
-  double barrier_stiffness = 0;        // kappa_b (0: mass / h^2)
-  double max_displacement = 0;         // cap on |v| h / r_s (0: none) -> reduces the step
-  double numerical_viscosity = 0;     // m^2/s added to fluid.viscosity for the IP solver's viscosity solve
+  OnIterationCap on_max_iterations = OnIterationCap::continue_run;
+  double barrier_distance = 0;   // d_hat, m (0: spacing / 2)
+  double barrier_stiffness = 0;  // kappa_b (0: mass / h^2)
+  double max_displacement = 0;   // cap on |v| h / r_s (0: none) -> reduces the step
+  // m^2/s added to fluid.viscosity for the IP solver's viscosity solve.
+  double numerical_viscosity = 0;
 };
 
 struct ValidationSpec {
-  std::string type;            // "", "martin_moyce", "elliptical_drop", "hydrostatic"
-  double column_width = 0;     // martin_moyce: a
-  double column_height = 0;    // martin_moyce: n^2 a
-  std::string data_file;       // reference CSV; default from type, searched in ../shared/data etc.
+  std::string type;          // "", "martin_moyce", "elliptical_drop", "hydrostatic"
+  double column_width = 0;   // martin_moyce: a
+  double column_height = 0;  // martin_moyce: n^2 a
+  std::string data_file;     // reference CSV; default from type, searched in ../shared/data etc.
 };
 
 struct Scene {
-  std::string file;            // where it was read from (for messages)
+  std::string file;  // where it was read from (for messages)
   std::string name;
   int dimension = 2;
-  double particle_spacing = 0;         // s, m
+  double particle_spacing = 0;  // s, m
   std::string kernel = "cubic_spline";
   double support_radius_factor = 2.0;  // r_s = factor * s
   FluidMaterial fluid;
-  std::vector<double> gravity;         // default zero
+  std::vector<double> gravity;  // default zero
   double end_time = 1.0;
   double output_interval = 0.01;
   std::vector<FluidBlock> blocks;
@@ -80,7 +129,7 @@ struct Scene {
   WcsphSettings wcsph;
   IpSettings ip;
   ValidationSpec validation;
-  int reorder_interval = 0;           // steps between space-filling-curve reorders (0: at start only)
+  int reorder_interval = 0;  // steps between space-filling-curve reorders (0: at start only)
 };
 
 }  // namespace ipsph

@@ -7,36 +7,13 @@
 // `blocks[0].min`) and what was expected.
 
 #include <nlohmann/json.hpp>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "scenes/scene.hpp"
+#include "scenes/scene_error.hpp"
 
 namespace ipsph {
-
-/// A scene that cannot be used. what() reads
-///   `scenes/x.json: field 'fluid.bulk_modulus': expected a positive number, got "abc"`
-/// or, for problems of the file as a whole (field() empty),
-///   `scenes/x.json: malformed JSON: parse error at line 3, column 5: ...`.
-class SceneError : public std::runtime_error {
- public:
-  /// A field that is missing, ill-typed or out of range. `got` describes what was found.
-  SceneError(std::string file, std::string field, std::string expected, std::string got);
-
-  /// A problem of the whole file (cannot open it, malformed JSON): no field.
-  static SceneError about_file(std::string file, const std::string& problem);
-
-  const std::string& file() const { return file_; }
-  const std::string& field() const { return field_; }  // JSON path; empty for file problems
-  const std::string& expected() const { return expected_; }
-  const std::string& got() const { return got_; }
-
- private:
-  SceneError(std::string file, std::string message);
-
-  std::string file_, field_, expected_, got_;
-};
 
 /// Validates a scene document and fills the Scene; `file_for_messages` names it in errors and
 /// becomes Scene::file (and the default name). Throws SceneError.

@@ -1,5 +1,5 @@
 #pragma once
-// Weakly compressible SPH (the baseline, DESIGN §3).
+// Weakly compressible SPH (the baseline, docs/design.md §3).
 //
 // Tait equation of state p = B ((rho/rho0)^gamma - 1), gamma = 7, clamped at p >= 0
 // (Monaghan 1994; Becker & Teschner 2007), with B = rho0 c^2 / gamma: c from the bulk modulus
@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "scenes/scene.hpp"  // WcsphSettings: the scene's section solvers.wcsph
 #include "sph/density.hpp"
 #include "sph/neighbor_search.hpp"
 #include "sph/world.hpp"

@@ -11,16 +11,6 @@
 
 namespace ipsph {
 
-struct WcsphSettings {
-  double cfl = 0.4;                    // h <= cfl * r_s / (c + |v|max)
-  double sound_speed = 0;              // m/s; 0: c = sqrt(bulk_modulus / rest_density)
-  double artificial_viscosity = 0.05;  // Monaghan alpha
-  double xsph = 0.0;                   // XSPH epsilon
-  double max_density_error = 0.5;      // a run above this compression stops as failed
-  double max_dt = 0;                   // optional cap on the step (0: the output interval)
-  bool clamp_pressure = true;          // p >= 0 (no tension); off for closed drops
-};
-
 template <int Dim>
 struct World {
   Kernel<Dim> kernel{KernelType::cubic_spline, 1.0};

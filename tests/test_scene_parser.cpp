@@ -1,5 +1,5 @@
 // Scene format: every shipped scene loads, and every class of mistake is an error that names
-// the file and the field (DESIGN §5).
+// the file and the field (docs/design.md §5).
 
 #include <gtest/gtest.h>
 
@@ -313,7 +313,7 @@ TEST(SceneParser, OverrideChangesValues) {
                   "solvers.ip.hessian=projected", "blocks[0].min[1]=0.01", "fluid.viscosity=1e-6"});
   EXPECT_DOUBLE_EQ(scene.fluid.bulk_modulus, 2.2e9);
   EXPECT_EQ(scene.blocks[0].velocity, (std::vector<double>{1, 0}));
-  EXPECT_EQ(scene.ip.hessian, "projected");  // not JSON, so taken as a string
+  EXPECT_EQ(to_string(scene.ip.hessian), "projected");  // not JSON, so taken as a string
   EXPECT_DOUBLE_EQ(scene.blocks[0].min[1], 0.01);
   EXPECT_DOUBLE_EQ(scene.fluid.viscosity, 1e-6);  // absent from the file, but a known field
 }
