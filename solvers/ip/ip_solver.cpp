@@ -21,11 +21,13 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-HessianMode hessian_mode(const std::string& name) {
-  if (name == "gauss_newton") return HessianMode::gauss_newton;
-  if (name == "projected") return HessianMode::projected;
-  if (name == "lumped") return HessianMode::lumped;
-  throw std::invalid_argument("unknown hessian model '" + name + "' (expected gauss_newton, lumped or projected)");
+HessianMode hessian_mode(IpHessianModel model) {
+  switch (model) {
+    case IpHessianModel::gauss_newton: return HessianMode::gauss_newton;
+    case IpHessianModel::projected: return HessianMode::projected;
+    case IpHessianModel::lumped: return HessianMode::lumped;
+  }
+  throw std::invalid_argument("unknown hessian model");
 }
 
 PotentialSettings potential_settings(const Scene& scene) {
@@ -44,7 +46,8 @@ PotentialSettings potential_settings(const Scene& scene) {
 
 /// The Schur path needs the Gauss-Newton structure; the projected model has pair blocks.
 std::string linear_name(const Scene& scene) {
-  return scene.ip.hessian == "projected" ? std::string("full") : scene.ip.linear;
+  return scene.ip.hessian == IpHessianModel::projected ? to_string(IpLinearSolve::full)
+                                                        : to_string(scene.ip.linear);
 }
 
 /// Characteristic speed of a scene: the fastest initial particle or the free-fall speed over
@@ -69,10 +72,7 @@ class IpSolver : public Solver<Dim> {
         dt_(dt > 0 ? dt : scene.ip.dt),
         potential_(world, potential_settings(scene)),
         newton_(NewtonSettings{}, make_newton_step_solver(linear_name(scene))),
-        problem_(potential_, scene.ip.density_tolerance),
-        use_lbfgs_(scene.ip.minimizer == "lbfgs"),
-        start_inertial_(scene.ip.start_point == "inertial"),
-        fail_on_cap_(scene.ip.on_max_iterations == "fail") {
+        problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
     characteristic_speed_ = characteristic_speed(world, dt_);
     pressure_.assign(world.fluid.size(), 0.0);
@@ -152,7 +152,7 @@ class IpSolver : public Solver<Dim> {
   /// prediction with gravity) along the segment from x^n.
   Eigen::VectorXd start_point(const Points<Dim>& x_old, const Points<Dim>& velocity, double dt) {
     const Points<Dim> toward =
-        (start_inertial_ ? Points<Dim>(x_old + dt * velocity) : potential_.prediction()) - x_old;
+        (settings_.start_point == IpStartPoint::inertial ? Points<Dim>(x_old + dt * velocity) : potential_.prediction()) - x_old;
     const double alpha = std::min(1.0, 0.9 * potential_.max_step(x_old, toward));
     Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(x_old.data(), x_old.size());
     x += alpha * Eigen::Map<const Eigen::VectorXd>(toward.data(), toward.size());
@@ -164,7 +164,7 @@ class IpSolver : public Solver<Dim> {
     const double dt = potential_.dt();
     const double speed_scale = std::max(dt * world_.gravity.norm(), characteristic_speed_);
     newton_.settings().step_tolerance = settings_.velocity_tolerance * speed_scale * dt;
-    if (!use_lbfgs_) return newton_.minimize(problem_, x);
+    if (settings_.minimizer != IpMinimizer::lbfgs) return newton_.minimize(problem_, x);
     // The comparison minimizer: same E and grad E, no Hessian (docs/design.md §2).
     LbfgsSettings lbfgs;
     lbfgs.step_tolerance = newton_.settings().step_tolerance;
@@ -212,7 +212,7 @@ class IpSolver : public Solver<Dim> {
     if (!r.finite) {
       r.failed = true;
       r.message = "non-finite particle state";
-    } else if (report.hit_cap && fail_on_cap_) {
+    } else if (report.hit_cap && settings_.on_max_iterations == OnIterationCap::fail) {
       r.failed = true;
       r.message = "Newton hit the iteration cap (" + std::to_string(settings_.max_iterations) +
                   ") at t = " + std::to_string(t);
@@ -225,7 +225,6 @@ class IpSolver : public Solver<Dim> {
   IncrementalPotential<Dim> potential_;
   ProjectedNewton newton_;
   PotentialProblem<Dim> problem_;
-  bool use_lbfgs_, start_inertial_, fail_on_cap_;
   std::unique_ptr<ViscosityEnergy<Dim>> viscosity_;
   double characteristic_speed_ = 1;
   std::vector<double> pressure_;
@@ -254,9 +253,9 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                        {"solve_s", stats_.solve_s},
                        {"line_search_s", stats_.line_search_s}};
   summary["ip"] = {{"dt", dt_},
-                   {"hessian", settings_.hessian},
+                   {"hessian", to_string(settings_.hessian)},
                    {"linear", newton_.linear_solver().name()},
-                   {"minimizer", settings_.minimizer},
+                   {"minimizer", to_string(settings_.minimizer)},
                    {"compression_only", settings_.compression_only},
                    {"velocity_tolerance", settings_.velocity_tolerance},
                    {"characteristic_speed", characteristic_speed_},

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "scenes/scene.hpp"  // WcsphSettings: the scene's section solvers.wcsph
 #include "sph/density.hpp"
 #include "sph/neighbor_search.hpp"
 #include "sph/world.hpp"
