@@ -1,7 +1,7 @@
 // Benchmarks of one Newton iteration of the IP solver, by part: neighbours and densities,
 // gradient + Hessian assembly, factorization (full H and Schur S), solve, one line-search
 // energy evaluation. 2D at 10^3, 10^4, 10^5 particles; 3D at 10^3, 10^4 (10^5 full H in 3D
-// does not fit a laptop: DESIGN §2b). Every particle is compressed (the expensive case).
+// does not fit a laptop: docs/design.md §2b). Every particle is compressed (the expensive case).
 // Run: ./build/ipsph_bench --benchmark_filter=Ip
 #include <benchmark/benchmark.h>
 

@@ -1,7 +1,7 @@
 #pragma once
 // Sampling: fluid blocks on a lattice, rest-state calibration, and boundary samples.
 //
-// Rest state (DESIGN §2a): the particle mass is calibrated so that an interior particle of the
+// Rest state (docs/design.md §2a): the particle mass is calibrated so that an interior particle of the
 // lattice has exactly the rest density, and walls are sampled as the continuation of the fluid
 // lattice with sample volume equal to the particle rest volume. A fluid particle beside a
 // flat wall then sees a complete lattice and has exactly the rest density too (Akinci et al.

@@ -1,5 +1,5 @@
 // Tests of sph/density.hpp with the rest-state calibration of sph/sampling.hpp and
-// scenes/build_world.hpp (DESIGN §1, §2a): an interior lattice particle and a particle beside
+// scenes/build_world.hpp (docs/design.md §1, §2a): an interior lattice particle and a particle beside
 // a sampled wall have exactly the rest density; without the wall samples they do not; sphere
 // obstacle samples are close to it.
 

@@ -1,4 +1,4 @@
-// Derivative checks of every energy term (DESIGN §1) and of the incremental potential: one
+// Derivative checks of every energy term (docs/design.md §1) and of the incremental potential: one
 // generic check, written once, compares the gradient with central differences of value() and
 // the exact Hessian (HessianMode::exact, assembled densely from the structured parts
 // blocks + R^T diag(w) R + extra) with central differences of the gradient. Every term is
@@ -487,7 +487,7 @@ void check_incremental_potential(bool compression_only, unsigned seed) {
     bulk.add_gradient(state, part);
     double barrier_value = 0;
     for (const Collider<Dim>& c : world.colliders) {
-      // Default stiffness m / h^2 (DESIGN §1: h^2 kappa_b b(d) = m b(d)).
+      // Default stiffness m / h^2 (docs/design.md §1: h^2 kappa_b b(d) = m b(d)).
       BarrierEnergy<Dim> barrier(c, d_hat, world.fluid.mass / h2);
       barrier_value += barrier.value(state);
       barrier.add_gradient(state, part);

@@ -1,4 +1,4 @@
-// PSD projection of the Hessians (DESIGN §1): the projected, Gauss-Newton and lumped Hessians
+// PSD projection of the Hessians (docs/design.md §1): the projected, Gauss-Newton and lumped Hessians
 // of the bulk and barrier terms are positive semi-definite (smallest eigenvalue >= -1e-10 times the
 // largest), assembled densely from the structured parts blocks + R^T diag(w) R + extra, on
 // small configurations where the exact Hessian is indefinite -- so the projection is what

@@ -1,4 +1,4 @@
-// The still tank with the IP solver (DESIGN §2a, §6: exact pressure p = rho0 g (H - y)),
+// The still tank with the IP solver (docs/design.md §2a, §6: exact pressure p = rho0 g (H - y)),
 // through run_scene as `ipsph run --solver ip` runs it: a tank 0.05 m wide with 0.05 m of
 // water at spacing 0.0025 m (20 x 20 = 400 particles), at rest under gravity.
 //  (i)  kappa = 1e6 Pa, h = 0.01 s: the tank settles -- pressure RMS error below 5 % of
@@ -120,7 +120,7 @@ TEST(IpHydrostatic, RealWaterDoesNotLeakOrCompress) {
   EXPECT_EQ(s.value("penetrations", -1L), 0);
   ASSERT_TRUE(s["max_density_error"].is_number());
   EXPECT_LT(s["max_density_error"].get<double>(), 1e-3);
-  // DESIGN §2a called this still tank open at real stiffness (40-3600 % pressure error from
+  // docs/design.md §2a records this still tank as the hard case at real stiffness (40-3600 % pressure error from
   // the density, 8-13 % from the multipliers, in a prototype). With walls that carry the bulk
   // energy it settles: measured 2.5 % here (1.4 % on the shipped 1 600-particle tank), one
   // Newton iteration per step.

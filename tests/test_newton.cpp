@@ -1,4 +1,4 @@
-// Projected Newton on the incremental potential (DESIGN §2, §2b):
+// Projected Newton on the incremental potential (docs/design.md §2, §2b):
 //  (a) the full and the Schur (Woodbury) Newton steps agree to round-off, multipliers too;
 //  (b) every accepted iteration strictly lowers E, no iterate is infeasible, and the gradient
 //      falls far below its start at convergence, on random feasible states;
@@ -454,7 +454,7 @@ TYPED_TEST(Newton, ParticleAtRestStaysAtRest) {
 
 TYPED_TEST(Newton, CalibratedLatticeAtRestStaysAtRest) {
   // A tank filled with the lattice, gravity off: with the calibrated mass and boundary volumes
-  // every particle has rho0 (DESIGN §2a), so nothing moves -- to round-off.
+  // every particle has rho0 (docs/design.md §2a), so nothing moves -- to round-off.
   constexpr int Dim = TypeParam::value;
   const double s = 0.01, dt = 0.01;
   const int cells = Dim == 2 ? 8 : 4;

@@ -1,5 +1,5 @@
-// Tests of the WCSPH baseline (sph/wcsph.hpp, DESIGN §3) and of `ipsph run` with it
-// (app/run.hpp): a hydrostatic tank settles to p = rho0 g (H - y) (DESIGN §6), the coarse
+// Tests of the WCSPH baseline (solvers/wcsph/time_step_wcsph.hpp, docs/design.md §3) and of `ipsph run` with it
+// (app/run.hpp): a hydrostatic tank settles to p = rho0 g (H - y) (docs/design.md §6), the coarse
 // 2D dam break follows Martin & Moyce (1952), an exploding run fails with exit status 3 and
 // still writes its summary, and runs are bit-for-bit reproducible.
 
@@ -238,7 +238,7 @@ TEST(Wcsph, ExplodingRunFailsWithStatusThreeAndASummary) {
   EXPECT_TRUE(fs::is_regular_file(out.path() / "steps.csv"));
   RecordProperty("message", message);
 
-  // The executable reports the same failure as its exit status (DESIGN §5).
+  // The executable reports the same failure as its exit status (docs/design.md §5).
   TempDir cli_out("explode_cli");
   const std::string command = std::string(IPSPH_BINARY) +
                               " run scenes/hydrostatic_2d.json --solver wcsph --dt 5e-3"
