@@ -1,5 +1,5 @@
 """Reads the particle frames ipsph writes (VTK XML UnstructuredGrid, inline base64 binary with
-UInt32 headers, see app/output.cpp) into numpy arrays. Used by the plotting scripts."""
+UInt32 headers, see app/vtu.cpp) into numpy arrays. Used by the plotting scripts."""
 import base64
 import re
 import xml.etree.ElementTree as ET

@@ -11,6 +11,7 @@
 #include <limits>
 
 #include "app/output.hpp"
+#include "app/vtu.hpp"
 #include "app/scene_metrics.hpp"
 #include "app/solver.hpp"
 #include "scenes/build_world.hpp"

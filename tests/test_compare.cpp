@@ -15,6 +15,7 @@
 
 #include "app/compare.hpp"
 #include "app/output.hpp"
+#include "app/vtu.hpp"
 #include "tests/test_support.hpp"
 #include "scenes/scene_parser.hpp"
 

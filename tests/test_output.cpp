@@ -1,4 +1,4 @@
-// Tests of app/output: atomic writes, the .vtu/.pvd frame series and steps.csv.
+// Tests of app/output and app/vtu: atomic writes, the .vtu/.pvd frame series and steps.csv.
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -10,11 +10,14 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "app/output.hpp"
+#include "app/vtu.hpp"
 #include "tests/test_support.hpp"
 
 namespace ipsph {
@@ -38,54 +41,29 @@ bool any_temp_file(const fs::path& folder) {
   return false;
 }
 
-/// Base64 decoder written independently of the encoder (table lookup by search).
-std::vector<unsigned char> base64_decode(const std::string& text) {
-  const std::string alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::vector<unsigned char> out;
-  uint32_t bits = 0;
-  int bit_count = 0;
-  for (char c : text) {
-    if (c == '=') break;
-    const auto value = alphabet.find(c);
-    if (value == std::string::npos) throw std::runtime_error("not base64");
-    bits = (bits << 6) | static_cast<uint32_t>(value);
-    bit_count += 6;
-    if (bit_count >= 8) {
-      bit_count -= 8;
-      out.push_back(static_cast<unsigned char>((bits >> bit_count) & 0xff));
-    }
-  }
-  return out;
-}
-
-/// The text of `attribute="..."` in the first element starting at `from`.
+/// The text of `attribute="..."` in the element starting at `from`.
 std::string attribute(const std::string& xml, std::size_t from, const std::string& name) {
-  const std::size_t tag_end = xml.find('>', from);
-  const std::size_t at = xml.find(" " + name + "=\"", from);
-  if (at == std::string::npos || at > tag_end) return {};
-  const std::size_t begin = at + name.size() + 3;
-  return xml.substr(begin, xml.find('"', begin) - begin);
+  return xml_attribute(xml_tag_at(xml, from), name);
 }
 
 /// The decoded payload of the DataArray named `name`: checks the UInt32 byte-count header
 /// and returns the data bytes after it.
 std::vector<unsigned char> data_array_payload(const std::string& xml, const std::string& name) {
-  const std::size_t at = xml.find("<DataArray type=\"");
-  for (std::size_t pos = at; pos != std::string::npos;
-       pos = xml.find("<DataArray type=\"", pos + 1)) {
-    if (attribute(xml, pos, "Name") != name) continue;
-    EXPECT_EQ(attribute(xml, pos, "format"), "binary");
-    const std::size_t begin = xml.find('>', pos) + 1;
-    const std::size_t end = xml.find("</DataArray>", begin);
-    const std::vector<unsigned char> raw = base64_decode(xml.substr(begin, end - begin));
-    EXPECT_GE(raw.size(), 4u);
-    uint32_t header = 0;
-    std::memcpy(&header, raw.data(), 4);
-    EXPECT_EQ(header, raw.size() - 4) << name;
-    return std::vector<unsigned char>(raw.begin() + 4, raw.end());
+  const std::optional<VtuDataArray> array = find_data_array(xml, name);
+  if (!array) {
+    ADD_FAILURE() << "no DataArray " << name;
+    return {};
   }
-  ADD_FAILURE() << "no DataArray " << name;
-  return {};
+  EXPECT_EQ(xml_attribute(array->tag, "format"), "binary");
+  const std::vector<unsigned char> raw = base64_decode(array->content);
+  if (raw.size() < 4) {
+    ADD_FAILURE() << "DataArray " << name << " has no UInt32 header";
+    return {};
+  }
+  uint32_t header = 0;
+  std::memcpy(&header, raw.data(), 4);
+  EXPECT_EQ(header, raw.size() - 4) << name;
+  return std::vector<unsigned char>(raw.begin() + 4, raw.end());
 }
 
 template <class T>
@@ -149,18 +127,26 @@ TEST(OutputJson, PrettyPrintedAndNonFiniteAsNull) {
 }
 
 TEST(OutputBase64, Rfc4648Vectors) {
-  auto encode = [](const std::string& s) {
-    return base64_encode(reinterpret_cast<const unsigned char*>(s.data()), s.size());
-  };
-  EXPECT_EQ(encode(""), "");
-  EXPECT_EQ(encode("f"), "Zg==");
-  EXPECT_EQ(encode("fo"), "Zm8=");
-  EXPECT_EQ(encode("foo"), "Zm9v");
-  EXPECT_EQ(encode("foob"), "Zm9vYg==");
-  EXPECT_EQ(encode("fooba"), "Zm9vYmE=");
-  EXPECT_EQ(encode("foobar"), "Zm9vYmFy");
+  // RFC 4648 section 10, each way: the decoder is checked on its own, not only against the
+  // encoder.
+  const std::vector<std::pair<std::string, std::string>> vectors = {{"", ""},
+                                                                    {"f", "Zg=="},
+                                                                    {"fo", "Zm8="},
+                                                                    {"foo", "Zm9v"},
+                                                                    {"foob", "Zm9vYg=="},
+                                                                    {"fooba", "Zm9vYmE="},
+                                                                    {"foobar", "Zm9vYmFy"}};
+  for (const auto& [plain, encoded] : vectors) {
+    EXPECT_EQ(base64_encode(reinterpret_cast<const unsigned char*>(plain.data()), plain.size()),
+              encoded);
+    const std::vector<unsigned char> decoded = base64_decode(encoded);
+    EXPECT_EQ(std::string(decoded.begin(), decoded.end()), plain) << encoded;
+  }
   const unsigned char high[] = {0xfb, 0xff, 0xfe};
   EXPECT_EQ(base64_encode(high, 3), "+//+");
+  EXPECT_EQ(base64_decode("+//+"), std::vector<unsigned char>(high, high + 3));
+  const std::vector<unsigned char> wrapped = base64_decode("Zm9v\nYmFy");  // whitespace ignored
+  EXPECT_EQ(std::string(wrapped.begin(), wrapped.end()), "foobar");
 }
 
 template <int Dim>

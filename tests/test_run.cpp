@@ -4,6 +4,7 @@
 
 #include "app/compare.hpp"
 #include "app/run.hpp"
+#include "app/vtu.hpp"
 #include "tests/test_support.hpp"
 
 namespace ipsph {
