@@ -24,7 +24,7 @@ struct RunOptions {
   std::function<void(double t, double end_time)> on_step;
 };
 
-/// Exit status of a run (DESIGN §5).
+/// Exit status of a run (docs/design.md §5).
 enum ExitStatus { exit_ok = 0, exit_bad_input = 2, exit_failed = 3 };
 
 struct RunOutcome {
