@@ -113,12 +113,24 @@ bool within(double at, double lo, double hi) {
 }
 
 /// Appends a record to a history whose times must not decrease (same time: replaces).
-void append_record(std::vector<double>& t, double time, const char* who) {
+/// Returns whether the time is new.
+bool append_record(std::vector<double>& t, double time, const char* who) {
   if (!t.empty() && time < t.back()) {
     throw std::invalid_argument(std::string(who) + ": record at t = " + std::to_string(time) +
                                 " after t = " + std::to_string(t.back()));
   }
-  if (t.empty() || time > t.back()) t.push_back(time);
+  const bool new_time = t.empty() || time > t.back();
+  if (new_time) t.push_back(time);
+  return new_time;
+}
+
+/// The value of a series at the time append_record just recorded: a new entry, or the last
+/// one replaced when the time was recorded already.
+void record_value(std::vector<double>& series, bool new_time, double value) {
+  if (new_time)
+    series.push_back(value);
+  else
+    series.back() = value;
 }
 
 }  // namespace
@@ -235,15 +247,9 @@ MartinMoyceMetric::MartinMoyceMetric(double column_width, double column_height, 
 }
 
 void MartinMoyceMetric::record(double t, double front, double height) {
-  const std::size_t before = t_.size();
-  append_record(t_, t, "MartinMoyceMetric");
-  if (t_.size() == before) {
-    front_.back() = front;
-    height_.back() = height;
-  } else {
-    front_.push_back(front);
-    height_.push_back(height);
-  }
+  const bool new_time = append_record(t_, t, "MartinMoyceMetric");
+  record_value(front_, new_time, front);
+  record_value(height_, new_time, height);
 }
 
 std::pair<double, int> MartinMoyceMetric::front_rms_at_shift(double shift) const {
@@ -378,15 +384,9 @@ void EllipticalDropMetric::record(double t, double x_semi_axis, double y_semi_ax
           ") must be the initial state at t = " + std::to_string(start));
     }
   }
-  const std::size_t before = t_.size();
-  append_record(t_, t, "EllipticalDropMetric");
-  if (t_.size() == before) {
-    x_semi_axis_.back() = x_semi_axis;
-    y_semi_axis_.back() = y_semi_axis;
-  } else {
-    x_semi_axis_.push_back(x_semi_axis);
-    y_semi_axis_.push_back(y_semi_axis);
-  }
+  const bool new_time = append_record(t_, t, "EllipticalDropMetric");
+  record_value(x_semi_axis_, new_time, x_semi_axis);
+  record_value(y_semi_axis_, new_time, y_semi_axis);
 }
 
 double EllipticalDropMetric::semi_axis_error() const {

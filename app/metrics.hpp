@@ -1,5 +1,5 @@
 #pragma once
-// Validation figures against the verification data of DESIGN §6 (shared/data):
+// Validation figures against the verification data of docs/design.md §6 (shared/data):
 //  - dam break against Martin & Moyce (1952), Phil. Trans. R. Soc. A 244, Tables 2 and 6:
 //    surge front Z = x_front / a against T = n t sqrt(g / a), residual column height
 //    H = y_top / (n^2 a) against T = t sqrt(g / a), for a column of width a and height n^2 a;

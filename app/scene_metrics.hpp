@@ -67,7 +67,7 @@ class SceneMetrics {
                                                             gravity_, height_, tank_.min[1]);
       residual_speed_ = world.fluid.velocity.cols() ? world.fluid.velocity.colwise().norm().maxCoeff() : 0;
       // The same error for the pressure read from the density, kappa max(1 - rho0/rho, 0):
-      // at real stiffness it differs from a solver's own pressure (DESIGN §2a).
+      // at real stiffness it differs from a solver's own pressure (docs/design.md §2a).
       std::vector<double> from_density(density.size());
       for (size_t i = 0; i < density.size(); ++i)
         from_density[i] = world.bulk_modulus * std::max(0.0, 1.0 - world.rest_density / density[i]);
