@@ -98,6 +98,12 @@ if(IPSPH_BUILD_TESTS)
            -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_layering.cmake)
   set_tests_properties(layering_detects_forbidden_include PROPERTIES
                        PASS_REGULAR_EXPRESSION "optim/uses_energy.hpp includes \"energy/")
+  # No function over 80 lines, no source file over 600, in the modules (tests aside).
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    add_test(NAME code_size COMMAND ${Python3_EXECUTABLE}
+             ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_code_size.py ${CMAKE_CURRENT_SOURCE_DIR})
+  endif()
 endif()
 
 if(IPSPH_BUILD_BENCH)
