@@ -205,15 +205,22 @@ double dam_break_front(const Points<Dim>& x, double support_radius, double spaci
   CellGrid<Dim> grid;
   grid.build(x, support_radius);
   const int n = static_cast<int>(x.cols());
+  // A separate flag: the private copies of a max reduction start at the type's least value,
+  // which OpenMP runtimes define differently (-inf or -DBL_MAX), so `front` alone cannot say
+  // whether any particle qualified (clang's libomp made this return -DBL_MAX).
   double front = -std::numeric_limits<double>::infinity();
-#pragma omp parallel for schedule(static) reduction(max : front)
+  int found = 0;
+#pragma omp parallel for schedule(static) reduction(max : front, found)
   for (int i = 0; i < n; ++i) {
     if (!(x(0, i) > front)) continue;
     int others = 0;
     grid.for_each_near(x.col(i), [&](int j) { others += j != i; });
-    if (others >= 2) front = x(0, i);
+    if (others >= 2) {
+      front = x(0, i);
+      found = 1;
+    }
   }
-  if (!std::isfinite(front)) return nan_value;
+  if (!found) return nan_value;
   return front + spacing / 2 - wall_x;
 }
 

@@ -73,6 +73,17 @@ double IncrementalPotential<Dim>::value(const Points<Dim>& x) {
 }
 
 template <int Dim>
+double IncrementalPotential<Dim>::potential_energy(const Points<Dim>& x) {
+  for (const WeightedTerm& t : terms_)
+    if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
+  const ParticleState<Dim>& s = state_at(x);
+  double psi = 0;
+  for (const WeightedTerm& t : terms_)
+    if (t.step_squared) psi += t.term->value(s);
+  return psi;
+}
+
+template <int Dim>
 void IncrementalPotential<Dim>::gradient(const Points<Dim>& x, Eigen::VectorXd& gradient) {
   const ParticleState<Dim>& s = state_at(x);
   const auto start = std::chrono::steady_clock::now();

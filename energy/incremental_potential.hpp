@@ -47,6 +47,9 @@ class IncrementalPotential {
   double value(const Points<Dim>& x);  // +inf where infeasible
   void gradient(const Points<Dim>& x, Eigen::VectorXd& gradient);
   void hessian(const Points<Dim>& x, StructuredHessian& hessian);
+  /// Psi(x): the sum of the h^2-weighted terms, unweighted (gravity, bulk, barriers at this
+  /// step's stiffness and collider time); +inf where infeasible. For the energy check.
+  double potential_energy(const Points<Dim>& x);
   /// Largest alpha keeping x + alpha p feasible for every term (inf without colliders).
   double max_step(const Points<Dim>& x, const Points<Dim>& p);
   /// max_i |rho_i(x + p) - rho_i(x)| / rho0 (one density evaluation at x + p).

@@ -9,6 +9,7 @@
 #include "energy/viscosity_energy.hpp"
 #include "optim/lbfgs_nlopt.hpp"
 #include "optim/projected_newton.hpp"
+#include "solvers/ip/energy_check.hpp"
 #include "solvers/ip/ip_stats.hpp"
 #include "solvers/ip/potential_problem.hpp"
 #include "sph/density.hpp"
@@ -93,16 +94,20 @@ class IpSolver : public Solver<Dim> {
 
   StepResult step(double t, double dt) override {
     FluidParticles<Dim>& fluid = world_.fluid;
-    const Points<Dim> x_old = fluid.position;
+    const Points<Dim> x_old = fluid.position, v_old = fluid.velocity;
     StepResult r;
     NewtonReport report;
+    StepEnergy energy;
     try {
       const Points<Dim> velocity = viscous_velocity(x_old, dt);
       potential_.begin_step(x_old, velocity, dt, t + dt);
+      const double psi_start = potential_.potential_energy(x_old);
       Eigen::VectorXd x = start_point(x_old, velocity, dt);
       report = minimize(x, t, r);
       fluid.position = as_points<Dim>(x);
       fluid.velocity = (fluid.position - x_old) / dt;
+      energy = step_energy<Dim>(fluid.mass, psi_start, potential_.potential_energy(fluid.position),
+                                v_old, velocity, fluid.velocity, velocity_bound(dt));
     } catch (const std::exception& e) {
       r.failed = true;
       r.finite = fluid.position.allFinite();
@@ -110,12 +115,15 @@ class IpSolver : public Solver<Dim> {
       return r;
     }
     stats_.add(report);
+    stats_.add(energy);
     stats_.min_boundary_distance =
         std::min(stats_.min_boundary_distance, potential_.min_boundary_distance(fluid.position));
     const ParticleState<Dim>& state = potential_.state_at(fluid.position);
     density_error(state.density, world_.rest_density, r.max_density_error, r.mean_density_error);
     update_pressure(state, report, dt);
     finish(r, report, t, dt);
+    r.extra.push_back(energy.margin);
+    r.extra.push_back(energy.total_change);
     return r;
   }
 
@@ -132,7 +140,8 @@ class IpSolver : public Solver<Dim> {
   }
 
   std::vector<std::string> extra_columns() const override {
-    return {"newton_iterations", "final_step_velocity", "line_search_backtracks", "iteration_cap_hit", "cfl"};
+    return {"newton_iterations", "final_step_velocity", "line_search_backtracks", "iteration_cap_hit", "cfl",
+            "energy_margin", "total_energy_change"};
   }
 
   void add_summary(nlohmann::json& summary) const override;
@@ -160,10 +169,14 @@ class IpSolver : public Solver<Dim> {
   }
 
   /// Minimizes E from x (overwritten). An L-BFGS failure is recorded in r.
+  /// The stop rule's velocity bound: a fraction of max(h |g|, the characteristic speed).
+  double velocity_bound(double dt) const {
+    return settings_.velocity_tolerance * std::max(dt * world_.gravity.norm(), characteristic_speed_);
+  }
+
   NewtonReport minimize(Eigen::VectorXd& x, double t, StepResult& r) {
     const double dt = potential_.dt();
-    const double speed_scale = std::max(dt * world_.gravity.norm(), characteristic_speed_);
-    newton_.settings().step_tolerance = settings_.velocity_tolerance * speed_scale * dt;
+    newton_.settings().step_tolerance = velocity_bound(dt) * dt;
     if (settings_.minimizer != IpMinimizer::lbfgs) return newton_.minimize(problem_, x);
     // The comparison minimizer: same E and grad E, no Hessian (docs/design.md §2).
     LbfgsSettings lbfgs;

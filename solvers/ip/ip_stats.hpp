@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "optim/projected_newton.hpp"
+#include "solvers/ip/energy_check.hpp"
 
 namespace ipsph {
 
@@ -22,6 +23,23 @@ struct IpStats {
   double viscosity_s = 0;
   double hessian_s = 0, line_search_s = 0, factorization_s = 0, solve_s = 0, analysis_s = 0;
   double min_boundary_distance = std::numeric_limits<double>::infinity();
+  // The energy check (solvers/ip/energy_check.hpp).
+  long energy_checked = 0, energy_unchecked = 0, energy_violations = 0;
+  double worst_energy_margin = std::numeric_limits<double>::infinity();
+  double worst_margin_over_tolerance = std::numeric_limits<double>::infinity();
+  double max_total_energy_increase = -std::numeric_limits<double>::infinity();
+
+  void add(const StepEnergy& e) {
+    if (!e.checked()) {
+      ++energy_unchecked;
+      return;
+    }
+    ++energy_checked;
+    if (e.violated()) ++energy_violations;
+    worst_energy_margin = std::min(worst_energy_margin, e.margin);
+    if (e.tolerance > 0) worst_margin_over_tolerance = std::min(worst_margin_over_tolerance, e.margin / e.tolerance);
+    max_total_energy_increase = std::max(max_total_energy_increase, e.total_change);
+  }
 
   /// Adds one step's minimizer report.
   void add(const NewtonReport& report) {
@@ -50,6 +68,13 @@ struct IpStats {
     summary["min_boundary_distance"] =
         std::isfinite(min_boundary_distance) ? nlohmann::json(min_boundary_distance) : nlohmann::json(nullptr);
     summary["symbolic_analyses"] = analyses;
+    auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    summary["energy_check"] = {{"checked_steps", energy_checked},
+                               {"unchecked_steps", energy_unchecked},
+                               {"violations", energy_violations},
+                               {"worst_margin", finite_or_null(worst_energy_margin)},
+                               {"worst_margin_over_tolerance", finite_or_null(worst_margin_over_tolerance)},
+                               {"max_total_energy_increase", finite_or_null(max_total_energy_increase)}};
   }
 };
 

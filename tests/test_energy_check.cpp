@@ -1,0 +1,77 @@
+// The energy inequality of an implicit Euler step (solvers/ip/energy_check.hpp, docs/design.md
+// §2): x^n is a feasible candidate of the step's potential, so the accepted x^{n+1} satisfies
+//   Psi(x^{n+1}) + 1/2 |v^{n+1} - v^n|_M^2 <= Psi(x^n) + 1/2 |v^n|_M^2
+// up to the stop tolerance. Checked on the shipped closed, inviscid sloshing tank: it holds at
+// every step with the default stop, and fails when the stop is cut short on purpose (one
+// Newton iteration per step), so the check can fail.
+
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <filesystem>
+#include <string>
+
+#include "app/run.hpp"
+#include "solvers/ip/energy_check.hpp"
+
+namespace ipsph {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json run_sloshing(const std::string& name, const std::vector<std::string>& overrides) {
+  RunOptions options;
+  options.scene_path = std::string(IPSPH_SOURCE_DIR) + "/scenes/sloshing_2d.json";
+  options.solver = "ip";
+  options.out_dir = (fs::temp_directory_path() / ("ipsph_test_energy_" + name)).string();
+  options.end_time = 0.1;  // 50 steps of 2 ms: the block spreads over the floor
+  options.overrides = overrides;
+  options.quiet = true;
+  options.write_frames = false;
+  options.threads = 1;
+  const int threads = omp_get_max_threads();
+  const RunOutcome outcome = run_scene(options);
+  omp_set_num_threads(threads);
+  EXPECT_EQ(outcome.exit_code, exit_ok);
+  return outcome.summary;
+}
+
+TEST(EnergyCheck, MarginIsZeroWhenTheStepStaysAtItsStart) {
+  // x^{n+1} = x^n, so v^{n+1} = 0: both sides are Psi(x^n) + 1/2 |v^n|^2.
+  Points<2> v(2, 3);
+  v << 1, -2, 0.5, 3, 0, -1;
+  const StepEnergy e = step_energy<2>(0.7, 5.0, 5.0, v, v, Points<2>::Zero(2, 3), 0.01);
+  ASSERT_TRUE(e.checked());
+  EXPECT_NEAR(e.margin, 0.0, 1e-14);
+  EXPECT_NEAR(e.total_change, -kinetic_energy<2>(0.7, v), 1e-14);
+  EXPECT_DOUBLE_EQ(e.tolerance, 0.5 * 0.7 * 3 * 0.01 * 0.01);
+  // An infeasible start (a moving collider took x^n) cannot be checked.
+  EXPECT_FALSE(step_energy<2>(0.7, HUGE_VAL, 5.0, v, v, v, 0.01).checked());
+}
+
+TEST(EnergyCheck, HoldsAtEveryStepOfTheInviscidSloshingTank) {
+  const nlohmann::json s = run_sloshing("default", {});
+  ASSERT_EQ(s.value("status", ""), "ok");
+  const nlohmann::json& e = s["energy_check"];
+  EXPECT_EQ(e.value("checked_steps", -1L), s.value("steps", 0L));
+  EXPECT_EQ(e.value("unchecked_steps", -1L), 0);
+  EXPECT_EQ(e.value("violations", -1L), 0);
+  ASSERT_TRUE(e["worst_margin_over_tolerance"].is_number());
+  EXPECT_GE(e["worst_margin_over_tolerance"].get<double>(), -1.0);
+  // The total energy is reported (it may rise: the SPH bulk energy is not convex).
+  EXPECT_TRUE(e["max_total_energy_increase"].is_number());
+  EXPECT_EQ(s.value("penetrations", -1L), 0);
+}
+
+TEST(EnergyCheck, FailsWhenNewtonIsStoppedEarlyOnPurpose) {
+  // One Newton iteration per step: the iterate is not the minimizer, and on some steps it is
+  // worse than staying at x^n.
+  const nlohmann::json s = run_sloshing("one_iteration", {"solvers.ip.max_iterations=1"});
+  const nlohmann::json& e = s["energy_check"];
+  EXPECT_GT(e.value("violations", 0L), 0);
+  ASSERT_TRUE(e["worst_margin_over_tolerance"].is_number());
+  EXPECT_LT(e["worst_margin_over_tolerance"].get<double>(), -1.0);
+}
+
+}  // namespace
+}  // namespace ipsph
