@@ -136,6 +136,7 @@ class SceneRun {
     step_loop();
     csv_.flush();
     add_results(summary);
+    solver_->write_files(out_.string());
     write_json_atomic(out_ / "summary.json", summary);
     RunOutcome outcome;
     outcome.summary = summary;

@@ -13,6 +13,33 @@ double seconds_since(Clock::time_point start) {
 }
 }  // namespace
 
+double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, double energy,
+                                    Eigen::VectorXd& x, NewtonIteration& it, NewtonReport& report) {
+  // Feasibility-filtered backtracking: accept only a strict decrease of E.
+  const auto start = Clock::now();
+  it.feasible_alpha = settings_.feasible_fraction * problem.max_step(x, p);
+  double alpha = std::min(1.0, it.feasible_alpha);
+  Eigen::VectorXd trial;
+  double trial_energy = energy;
+  bool accepted = false;
+  for (int k = 0; k <= settings_.max_backtracks; ++k) {
+    trial = x + alpha * p;
+    trial_energy = problem.value(trial);
+    if (trial_energy < energy) {
+      accepted = true;
+      break;
+    }
+    alpha *= 0.5;
+    ++it.backtracks;
+  }
+  report.backtracks += it.backtracks;
+  report.line_search_s += seconds_since(start);
+  if (!accepted) return energy;
+  it.alpha = alpha;
+  x.swap(trial);
+  return trial_energy;
+}
+
 NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
   NewtonReport report;
   double energy = problem.value(x);
@@ -33,36 +60,23 @@ NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
     ++report.iterations;
     report.final_step_norm = p.lpNorm<Eigen::Infinity>();
     if (!p.allFinite()) throw std::runtime_error("Newton: non-finite search direction");
-    const bool small = report.final_step_norm < settings_.step_tolerance;
-    const bool stop = small && problem.accept_stop(x, p);
-
-    // Feasibility-filtered backtracking: accept only a strict decrease of E.
-    start = Clock::now();
-    double alpha = std::min(1.0, settings_.feasible_fraction * problem.max_step(x, p));
-    bool accepted = false;
-    Eigen::VectorXd trial;
-    double trial_energy = energy;
-    for (int k = 0; k <= settings_.max_backtracks; ++k) {
-      trial = x + alpha * p;
-      trial_energy = problem.value(trial);
-      if (trial_energy < energy) {
-        accepted = true;
-        break;
-      }
-      alpha *= 0.5;
-      ++report.backtracks;
-    }
-    report.line_search_s += seconds_since(start);
-    if (!accepted) {
+    NewtonIteration it;
+    it.iteration = report.iterations;
+    it.energy_before = energy;
+    it.step_norm = report.final_step_norm;
+    it.small = report.final_step_norm < settings_.step_tolerance;
+    it.stop_accepted = it.small && problem.accept_stop(x, p);
+    energy = line_search(problem, p, energy, x, it, report);
+    it.energy_after = energy;
+    if (settings_.on_iteration) settings_.on_iteration(it);
+    if (it.alpha == 0) {
       // No decrease along a descent direction: E is at its minimum to round-off here.
       ++report.line_search_failures;
-      report.converged = small;
+      report.converged = it.small;
       break;
     }
-    x.swap(trial);
-    energy = trial_energy;
     if (settings_.record_energies) report.energies.push_back(energy);
-    if (stop) {
+    if (it.stop_accepted) {
       report.converged = true;
       break;
     }

@@ -6,6 +6,7 @@
 //      that is reported, never silent.
 // Invariants (tested): E decreases at every accepted iteration; no iterate is infeasible.
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -15,12 +16,26 @@
 
 namespace ipsph {
 
+/// What one iteration did, for diagnostics (NewtonSettings::on_iteration).
+struct NewtonIteration {
+  int iteration = 0;              // 1-based
+  double energy_before = 0, energy_after = 0;
+  double step_norm = 0;           // |p|_inf
+  double feasible_alpha = 0;      // fraction * largest feasible step (may exceed 1)
+  double alpha = 0;               // accepted step length (0: no decrease found)
+  int backtracks = 0;
+  bool small = false;             // |p|_inf < step_tolerance
+  bool stop_accepted = false;     // ... and the problem accepted the stop
+};
+
 struct NewtonSettings {
   double step_tolerance = 1e-6;   // on |p|_inf, in the units of x
   int max_iterations = 100;
   double feasible_fraction = 0.9;  // of the largest feasible step
   int max_backtracks = 60;
   bool record_energies = false;
+  /// Called after every iteration's line search (empty: not called).
+  std::function<void(const NewtonIteration&)> on_iteration;
 };
 
 struct NewtonReport {
@@ -49,6 +64,11 @@ class ProjectedNewton {
   NewtonReport minimize(Problem& problem, Eigen::VectorXd& x);
 
  private:
+  /// Backtracks from min(1, feasible_alpha) until E decreases; on success moves x and returns
+  /// the new E (it.alpha > 0), else leaves x and returns `energy` (it.alpha == 0).
+  double line_search(Problem& problem, const Eigen::VectorXd& p, double energy, Eigen::VectorXd& x,
+                     NewtonIteration& it, NewtonReport& report);
+
   NewtonSettings settings_;
   std::unique_ptr<NewtonStepSolver> linear_;
 };

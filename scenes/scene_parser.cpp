@@ -191,7 +191,7 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "minimizer", "start_point", "boundary_energy"});
+         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
     reader.choice("linear", settings.linear, ip_linear_words);
@@ -200,6 +200,7 @@ class SceneParser {
     reader.boolean("compression_only", settings.compression_only);
     reader.boolean("monotone_active_set", settings.monotone_active_set);
     reader.boolean("boundary_energy", settings.boundary_energy);
+    reader.boolean("trace_newton", settings.trace_newton);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
     reader.number("velocity_tolerance", settings.velocity_tolerance, Bound::positive);
     reader.number("density_tolerance", settings.density_tolerance, Bound::positive);

@@ -37,6 +37,8 @@ class Solver {
   virtual std::vector<std::string> extra_columns() const { return {}; }
   /// Solver-specific figures added to summary.json.
   virtual void add_summary(nlohmann::json& /*summary*/) const {}
+  /// Solver-specific files (diagnostics) written into the run's output folder at the end.
+  virtual void write_files(const std::string& /*folder*/) const {}
 };
 
 /// Names the registry knows, in the order `--help` lists them.

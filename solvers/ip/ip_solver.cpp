@@ -4,6 +4,9 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <stdexcept>
 
 #include "energy/viscosity_energy.hpp"
@@ -75,6 +78,12 @@ class IpSolver : public Solver<Dim> {
         newton_(NewtonSettings{}, make_newton_step_solver(linear_name(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
+    if (settings_.trace_newton) {
+      problem_.set_tracing(true);
+      newton_.settings().on_iteration = [this](const NewtonIteration& it) {
+        trace_.push_back({stats_.steps + 1, step_time_, potential_.dt(), it, problem_.last_change()});
+      };
+    }
     characteristic_speed_ = characteristic_speed(world, dt_);
     pressure_.assign(world.fluid.size(), 0.0);
     const double viscosity = scene.fluid.viscosity + scene.ip.numerical_viscosity;
@@ -101,6 +110,8 @@ class IpSolver : public Solver<Dim> {
     try {
       const Points<Dim> velocity = viscous_velocity(x_old, dt);
       potential_.begin_step(x_old, velocity, dt, t + dt);
+      problem_.begin_step();
+      step_time_ = t;
       const double psi_start = potential_.potential_energy(x_old);
       Eigen::VectorXd x = start_point(x_old, velocity, dt);
       report = minimize(x, t, r);
@@ -145,6 +156,19 @@ class IpSolver : public Solver<Dim> {
   }
 
   void add_summary(nlohmann::json& summary) const override;
+
+  void write_files(const std::string& folder) const override {
+    if (!settings_.trace_newton) return;
+    // Temporary file + rename: a reader never sees a half-written trace.
+    const std::filesystem::path path = std::filesystem::path(folder) / "newton_trace.csv";
+    const std::filesystem::path temporary = path.string() + ".tmp";
+    {
+      std::ofstream out(temporary, std::ios::binary);
+      out << newton_trace_csv(trace_);
+      if (!out) throw std::runtime_error("cannot write " + temporary.string());
+    }
+    std::filesystem::rename(temporary, path);
+  }
 
  private:
   /// v^n after the split implicit viscosity solve (v^n itself without viscosity).
@@ -243,6 +267,8 @@ class IpSolver : public Solver<Dim> {
   std::vector<double> pressure_;
   bool multiplier_pressure_ = false;
   IpStats stats_;
+  double step_time_ = 0;
+  std::vector<NewtonTraceRow> trace_;
 };
 
 template <int Dim>

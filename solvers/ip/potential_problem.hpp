@@ -6,6 +6,7 @@
 
 #include "energy/incremental_potential.hpp"
 #include "optim/problem.hpp"
+#include "solvers/ip/newton_trace.hpp"
 
 namespace ipsph {
 
@@ -29,8 +30,16 @@ class PotentialProblem : public Problem {
   void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
     potential_.hessian(as_points<Dim>(x), h);
     row_owner_ = h.row_owner;
-    linearization_density_ = potential_.state_at(as_points<Dim>(x)).density;
+    const ParticleState<Dim>& state = potential_.state_at(as_points<Dim>(x));
+    linearization_density_ = state.density;
+    if (tracing_) last_change_ = changes_.next(h.row_owner, state.fluid_neighbors);
   }
+  /// Diagnostics: count active-set and neighbour changes between linearization points.
+  void set_tracing(bool on) { tracing_ = on; }
+  /// A new time step: the next linearization point has no predecessor.
+  void begin_step() { changes_.reset(); }
+  /// The change at the last Hessian (with tracing on).
+  const IterateChange& last_change() const { return last_change_; }
   double max_step(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
     return potential_.max_step(as_points<Dim>(x), as_points<Dim>(p));
   }
@@ -48,6 +57,9 @@ class PotentialProblem : public Problem {
   double density_tolerance_;
   std::vector<int> row_owner_;
   std::vector<double> linearization_density_;
+  bool tracing_ = false;
+  IterateChangeCounter changes_;
+  IterateChange last_change_;
 };
 
 }  // namespace ipsph
