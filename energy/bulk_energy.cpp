@@ -169,28 +169,25 @@ typename BulkEnergy<Dim>::ActiveRows BulkEnergy<Dim>::active_rows(const Particle
 }
 
 template <int Dim>
-void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
-                               const ActiveRows& active, StructuredHessian& hessian) const {
+Eigen::SparseMatrix<double, Eigen::RowMajor> BulkEnergy<Dim>::volume_ratio_rows(
+    const ParticleState<Dim>& state, const std::vector<int>& particles, const std::vector<int>& samples) {
   const World<Dim>& world = state.world();
   const double rho0 = world.rest_density, m = world.fluid.mass;
-  const double scale = world.fluid.rest_volume * settings_.bulk_modulus;
   const Points<Dim>& x = state.position;
   const Kernel<Dim>& kernel = world.kernel;
   // Rows dJ_i/dx in CSR, columns sorted (neighbour lists are sorted; i is merged in).
-  const int fluid_rows = static_cast<int>(active.particles.size());
-  const int rows = fluid_rows + static_cast<int>(active.samples.size());
+  const int fluid_rows = static_cast<int>(particles.size());
+  const int rows = fluid_rows + static_cast<int>(samples.size());
   RowMatrix R(rows, Dim * state.size());
   std::vector<int> start(rows + 1, 0);
-  for (int r = 0; r < fluid_rows; ++r)
-    start[r + 1] = start[r] + Dim * (1 + state.fluid_neighbors.count(active.particles[r]));
+  for (int r = 0; r < fluid_rows; ++r) start[r + 1] = start[r] + Dim * (1 + state.fluid_neighbors.count(particles[r]));
   for (int r = fluid_rows; r < rows; ++r)
-    start[r + 1] = start[r] + Dim * state.sample_neighbors.count(active.samples[r - fluid_rows]);
+    start[r + 1] = start[r] + Dim * state.sample_neighbors.count(samples[r - fluid_rows]);
   R.resizeNonZeros(start[rows]);
   for (int r = 0; r <= rows; ++r) R.outerIndexPtr()[r] = start[r];
-  Eigen::VectorXd w(rows);
 #pragma omp parallel for schedule(static)
   for (int r = 0; r < fluid_rows; ++r) {
-    const int i = active.particles[r];
+    const int i = particles[r];
     const double rho = state.density[i];
     const double factor = rho0 / (rho * rho);
     Vec<Dim> self = Vec<Dim>::Zero();
@@ -210,12 +207,11 @@ void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
       put_entry<Dim>(R, k, j, factor * m * kernel.gradient(x.col(i) - x.col(j)));
     });
     if (!placed) put_entry<Dim>(R, k, i, -factor * self);
-    w[r] = weight * scale * active.particle_coefficient[i];
   }
-  // Sample rows: dJ_b/dx_k = -(rho0 / rho_b^2) m grad W(x_k - x_b), weight h^2 V_b kappa c_b.
+  // Sample rows: dJ_b/dx_k = -(rho0 / rho_b^2) m grad W(x_k - x_b).
 #pragma omp parallel for schedule(static)
   for (int r = fluid_rows; r < rows; ++r) {
-    const int b = active.samples[r - fluid_rows];
+    const int b = samples[r - fluid_rows];
     const double rho = state.sample_density[b];
     const double factor = rho0 / (rho * rho);
     const Vec<Dim> xb = state.boundary().position.col(b);
@@ -223,11 +219,24 @@ void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
     state.sample_neighbors.for_each(b, [&](int j) {
       put_entry<Dim>(R, k, j, Vec<Dim>(-factor * m * kernel.gradient(Vec<Dim>(x.col(j) - xb))));
     });
-    w[r] = weight * state.boundary().volume[b] * settings_.bulk_modulus * active.sample_coefficient[r - fluid_rows];
   }
+  return R;
+}
+
+template <int Dim>
+void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
+                               const ActiveRows& active, StructuredHessian& hessian) const {
+  // Weights h^2 V kappa c of the rows dJ/dx (V0 for particles, V_b for samples).
+  const double scale = state.world().fluid.rest_volume * settings_.bulk_modulus;
+  const int fluid_rows = static_cast<int>(active.particles.size());
+  Eigen::VectorXd w(fluid_rows + static_cast<int>(active.samples.size()));
+  for (int r = 0; r < fluid_rows; ++r) w[r] = weight * scale * active.particle_coefficient[active.particles[r]];
+  for (int r = fluid_rows; r < w.size(); ++r)
+    w[r] = weight * state.boundary().volume[active.samples[r - fluid_rows]] * settings_.bulk_modulus *
+           active.sample_coefficient[r - fluid_rows];
   std::vector<int> owners = active.particles;
   for (int b : active.samples) owners.push_back(-1 - b);
-  append_rows(hessian, std::move(R), std::move(w), std::move(owners));
+  append_rows(hessian, volume_ratio_rows(state, active.particles, active.samples), std::move(w), std::move(owners));
 }
 
 template <int Dim>

@@ -57,6 +57,11 @@ class BulkEnergy : public EnergyTerm<Dim> {
   double pressure(double density, double rest_density) const {
     return -settings_.bulk_modulus * strain(density, rest_density);
   }
+  /// The rows dJ/dx (Dim N columns) of the given particles, then of the given boundary samples
+  /// (J_b = rho0 / rho_b with the sample densities of the state), at the state's positions.
+  static Eigen::SparseMatrix<double, Eigen::RowMajor> volume_ratio_rows(
+      const ParticleState<Dim>& state, const std::vector<int>& particles, const std::vector<int>& samples);
+
   /// weight * dPsi/drho = -weight kappa V e rho0 / rho^2 of a particle or sample of rest
   /// volume `volume` at `density` (the one place this coefficient is formed).
   double slope(double density, double rest_density, double volume, double weight = 1.0) const {

@@ -27,7 +27,13 @@ IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
   if (world.has_gravity()) add_term(std::make_unique<GravityEnergy<Dim>>(mass, world.gravity), true);
   BulkSettings bulk = settings.bulk;
   bulk.monotone_active_set = settings.monotone_active_set;
-  bulk_ = add_term(std::make_unique<BulkEnergy<Dim>>(bulk), true);
+  if (settings.linearized_bulk) {
+    add_term(std::make_unique<LinearizedBulkEnergy<Dim>>(world, bulk), true);
+    standalone_bulk_ = std::make_unique<BulkEnergy<Dim>>(bulk);
+    bulk_ = standalone_bulk_.get();
+  } else {
+    bulk_ = add_term(std::make_unique<BulkEnergy<Dim>>(bulk), true);
+  }
   barrier_distance_ = settings.barrier_distance > 0 ? settings.barrier_distance : 0.5 * world.spacing;
   for (const Collider<Dim>& c : world.colliders)
     barriers_.push_back(add_term(

@@ -16,6 +16,7 @@
 #include "energy/barrier_energy.hpp"
 #include "energy/bulk_energy.hpp"
 #include "energy/inertia_energy.hpp"
+#include "energy/linearized_bulk_energy.hpp"
 
 namespace ipsph {
 
@@ -26,6 +27,7 @@ struct PotentialSettings {
   double barrier_stiffness = 0;     // kappa_b (0: mass / h^2, set each step)
   bool monotone_active_set = true;  // bulk rows, once in a step's Hessian, stay for the step
   double neighbor_skin = 0;         // Verlet skin as a fraction of r_s (0: exact lists)
+  bool linearized_bulk = false;     // the bulk term linearized about x^n (LinearizedBulkEnergy)
 };
 
 template <int Dim>
@@ -81,7 +83,8 @@ class IncrementalPotential {
   double dt_ = 0, barrier_distance_ = 0;
   Points<Dim> prediction_;
   std::vector<WeightedTerm> terms_;
-  BulkEnergy<Dim>* bulk_ = nullptr;          // in terms_
+  BulkEnergy<Dim>* bulk_ = nullptr;          // in terms_, or standalone_bulk_
+  std::unique_ptr<BulkEnergy<Dim>> standalone_bulk_;  // the pressure model of the linearized term
   std::vector<BarrierEnergy<Dim>*> barriers_;  // in terms_
   ParticleState<Dim> state_, probe_;
   Eigen::VectorXd weighted_gradient_;  // scratch: the gradient of one weight group

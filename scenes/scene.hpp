@@ -52,6 +52,7 @@ enum class IpLinearSolve { schur, full };
 enum class IpStartPoint { inertial, prediction };
 /// The minimizer of the incremental potential (solvers.ip.minimizer).
 enum class IpMinimizer { newton, lbfgs };
+enum class IpBulkModel { nonlinear, linearized };
 /// What a step that hits the iteration cap does (solvers.ip.on_max_iterations).
 enum class OnIterationCap { continue_run, fail };
 
@@ -73,6 +74,8 @@ inline const std::vector<Spelling<IpStartPoint>> ip_start_point_words = {
     {IpStartPoint::prediction, "prediction"}, {IpStartPoint::inertial, "inertial"}};
 inline const std::vector<Spelling<IpMinimizer>> ip_minimizer_words = {
     {IpMinimizer::newton, "newton"}, {IpMinimizer::lbfgs, "lbfgs"}};
+inline const std::vector<Spelling<IpBulkModel>> ip_bulk_model_words = {
+    {IpBulkModel::nonlinear, "nonlinear"}, {IpBulkModel::linearized, "linearized"}};
 inline const std::vector<Spelling<OnIterationCap>> on_iteration_cap_words = {
     {OnIterationCap::continue_run, "continue"}, {OnIterationCap::fail, "fail"}};
 
@@ -81,6 +84,7 @@ std::string to_string(IpHessianModel model);
 std::string to_string(IpLinearSolve solve);
 std::string to_string(IpStartPoint start);
 std::string to_string(IpMinimizer minimizer);
+std::string to_string(IpBulkModel model);
 std::string to_string(OnIterationCap policy);
 
 /// The section `solvers.ip`: the incremental-potential solver's parameters.
@@ -90,6 +94,7 @@ struct IpSettings {
   IpLinearSolve linear = IpLinearSolve::schur;  // the projected model always solves in full
   IpStartPoint start_point = IpStartPoint::inertial;
   IpMinimizer minimizer = IpMinimizer::newton;  // lbfgs: NLopt, for comparison
+  IpBulkModel bulk_model = IpBulkModel::nonlinear;  // linearized: J about x^n (Xie et al. 2023)
   bool compression_only = true;                 // clamp (J - 1) at 0 from above
   double active_margin = 0.01;                  // keep the Gauss-Newton term for J < 1 + margin
   bool boundary_energy = true;                  // boundary samples carry the bulk energy too

@@ -191,11 +191,12 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton"});
+         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "bulk_model"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
     reader.choice("linear", settings.linear, ip_linear_words);
     reader.choice("minimizer", settings.minimizer, ip_minimizer_words);
+    reader.choice("bulk_model", settings.bulk_model, ip_bulk_model_words);
     reader.choice("start_point", settings.start_point, ip_start_point_words);
     reader.boolean("compression_only", settings.compression_only);
     reader.boolean("monotone_active_set", settings.monotone_active_set);

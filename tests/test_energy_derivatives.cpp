@@ -21,6 +21,7 @@
 #include "tests/tank_world.hpp"
 #include "energy/barrier_energy.hpp"
 #include "energy/bulk_energy.hpp"
+#include "energy/linearized_bulk_energy.hpp"
 #include "energy/incremental_potential.hpp"
 #include "energy/inertia_energy.hpp"
 #include "energy/particle_state.hpp"
@@ -324,6 +325,49 @@ void check_bulk(bool compression_only, KernelType kernel, double compression, un
   const auto e = check_derivatives(term_function(bulk, state), flat(x), fd_step);
   expect_derivatives_match(e, fd_step, Dim);
 }
+
+/// The linearized bulk term, linearized at x^n = a compressed block and evaluated at x^n + d:
+/// derivatives by finite differences, and agreement with the nonlinear term to first order
+/// (the volume ratios differ by O(|d|^2)).
+template <int Dim>
+void check_linearized_bulk(bool compression_only, unsigned seed) {
+  const World<Dim> world = make_tank_world<Dim>();
+  const Points<Dim> x_n = corner_block<Dim>(0.93, 0.1, seed);
+  BulkSettings settings;
+  settings.bulk_modulus = world.bulk_modulus;
+  settings.compression_only = compression_only;
+  LinearizedBulkEnergy<Dim> linearized(world, settings);
+  const Points<Dim> zero = Points<Dim>::Zero(Dim, x_n.cols());
+  linearized.begin_step(StepStart<Dim>{x_n, zero, 0.001, 0.0});
+  std::mt19937 rng(seed + 100);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Points<Dim> direction(Dim, x_n.cols());
+  for (int i = 0; i < direction.size(); ++i) direction.data()[i] = u(rng);
+  const Points<Dim> x = x_n + 0.02 * spacing * direction;
+  ParticleState<Dim> state(world);
+  const auto e = check_derivatives(term_function(linearized, state), flat(x), fd_step);
+  expect_derivatives_match(e, fd_step, Dim);
+
+  // J_lin - J = O(|d|^2): halving d quarters the largest difference (within 20 %).
+  auto largest_difference = [&](double scale) {
+    const Points<Dim> y = x_n + scale * spacing * direction;
+    state.update(y);
+    const Eigen::VectorXd J_lin = linearized.volume_ratios(y);
+    double worst = 0;
+    for (int i = 0; i < y.cols(); ++i) worst = std::max(worst, std::abs(J_lin[i] - world.rest_density / state.density[i]));
+    return worst;
+  };
+  const double d1 = largest_difference(0.02), d2 = largest_difference(0.01);
+  EXPECT_GT(d1, 0.0);
+  EXPECT_NEAR(d1 / d2, 4.0, 0.8) << "J_lin - J at |d| and |d|/2: " << d1 << ", " << d2;
+  // At x^n itself the two energies agree exactly.
+  state.update(x_n);
+  BulkEnergy<Dim> nonlinear(settings);
+  EXPECT_NEAR(linearized.value(state), nonlinear.value(state), 1e-12 * std::max(1.0, nonlinear.value(state)));
+}
+
+TYPED_TEST(EnergyDerivatives, LinearizedBulkClamped) { check_linearized_bulk<TypeParam::value>(true, 61); }
+TYPED_TEST(EnergyDerivatives, LinearizedBulkUnclamped) { check_linearized_bulk<TypeParam::value>(false, 62); }
 
 TYPED_TEST(EnergyDerivatives, BulkClamped) {
   check_bulk<TypeParam::value>(true, KernelType::cubic_spline, 0.93, 21);

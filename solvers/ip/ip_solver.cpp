@@ -45,6 +45,7 @@ PotentialSettings potential_settings(const Scene& scene) {
   p.barrier_stiffness = scene.ip.barrier_stiffness;
   p.monotone_active_set = scene.ip.monotone_active_set;
   p.neighbor_skin = scene.ip.neighbor_skin;
+  p.linearized_bulk = scene.ip.bulk_model == IpBulkModel::linearized;
   return p;
 }
 
@@ -295,6 +296,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"hessian", to_string(settings_.hessian)},
                    {"linear", newton_.linear_solver().name()},
                    {"minimizer", to_string(settings_.minimizer)},
+                   {"bulk_model", to_string(settings_.bulk_model)},
                    {"compression_only", settings_.compression_only},
                    {"velocity_tolerance", settings_.velocity_tolerance},
                    {"characteristic_speed", characteristic_speed_},
