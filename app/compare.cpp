@@ -6,7 +6,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -14,6 +13,8 @@
 #include <map>
 #include <stdexcept>
 
+#include "app/compare_progress.hpp"
+#include "app/compare_report.hpp"
 #include "app/output.hpp"
 #include "app/run.hpp"
 #include "app/text_format.hpp"
@@ -100,70 +101,15 @@ std::string plot_compare(const fs::path& csv, const fs::path& png) {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-/// The progress of the whole sweep on stderr: a bar (only on a terminal) and one line per
-/// finished run.
-class SweepProgress {
- public:
-  SweepProgress(bool enabled, int runs)
-      : enabled_(enabled),
-        bar_(enabled && isatty(STDERR_FILENO)),
-        runs_(runs),
-        start_(Clock::now()) {}
-
-  void start_run(int index, const std::string& name) {
-    index_ = index;
-    name_ = name;
-    last_draw_ = -1;
-    draw(0.0);
-  }
-  void step(double t, double end_time) { draw(end_time > 0 ? t / end_time : 0.0); }
-  void finish_run(const std::string& text) {
-    if (!enabled_) return;
-    std::fprintf(stderr, "%s[%d/%d] %s\n", bar_ ? "\r\033[K" : "", index_ + 1, runs_, text.c_str());
-    std::fflush(stderr);
-  }
-  void done() {
-    if (bar_) std::fprintf(stderr, "\r\033[K");
-  }
-
- private:
-  double elapsed() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
-  void draw(double run_fraction) {
-    if (!bar_) return;
-    const double now = elapsed();
-    if (last_draw_ >= 0 && now - last_draw_ < 0.2) return;
-    last_draw_ = now;
-    const double fraction = (index_ + std::clamp(run_fraction, 0.0, 1.0)) / runs_;
-    const int width = 30, filled = static_cast<int>(fraction * width);
-    std::string bar(filled, '#');
-    bar += std::string(width - filled, '-');
-    std::fprintf(stderr, "\r\033[K[%s] %3.0f%%  run %d/%d %s (%.0f%%)  %.0f s", bar.c_str(),
-                 100 * fraction, index_ + 1, runs_, name_.c_str(), 100 * run_fraction, now);
-    std::fflush(stderr);
-  }
-
-  bool enabled_, bar_;
-  int runs_, index_ = 0;
-  std::string name_;
-  Clock::time_point start_;
-  double last_draw_ = -1;
-};
-
-}  // namespace
-
-namespace {
-
 /// The options of one run of the sweep: into DIR/runs/<name>/, with the user's --set and then
 /// the run's own, frames written (the reference errors are measured on them), quiet.
 RunOptions run_options(const PlannedRun& planned, const CompareOptions& options,
                        const fs::path& out) {
   RunOptions run;
   run.scene_path = options.scene_path;
-  run.solver = planned.solver;
+  run.solver = planned.registry_solver;
   run.out_dir = (out / "runs" / planned.name).string();
-  run.dt = planned.solver == "ip" ? planned.dt : 0.0;
+  run.dt = planned.dt;
   run.overrides = options.overrides;
   run.overrides.insert(run.overrides.end(), planned.overrides.begin(), planned.overrides.end());
   run.threads = options.threads;
@@ -173,10 +119,24 @@ RunOptions run_options(const PlannedRun& planned, const CompareOptions& options,
   return run;
 }
 
+/// Loads the scene of every planned run, so that a variant's setting this build's scene
+/// format does not know (or a knob out of range) is bad input before any run.
+void check_planned_scenes(const std::vector<PlannedRun>& plan, const CompareOptions& options) {
+  for (const PlannedRun& planned : plan) {
+    const RunOptions run = run_options(planned, options, options.out_dir);
+    try {
+      load_scene(run.scene_path, run.overrides);
+    } catch (const SceneError& e) {
+      throw std::invalid_argument("--solvers " + planned.solver + ": the run " + planned.name +
+                                  " cannot be set up: " + e.what());
+    }
+  }
+}
+
 /// Runs the plan in order; a run that throws is a result with status "failed".
 std::vector<CompareResult> run_sweep(const std::vector<PlannedRun>& plan,
                                      const CompareOptions& options, const fs::path& out) {
-  SweepProgress progress(!options.quiet, static_cast<int>(plan.size()));
+  SweepProgress progress(plan, options.budget, !options.quiet, isatty(STDERR_FILENO) != 0);
   std::vector<CompareResult> results;
   for (std::size_t k = 0; k < plan.size(); ++k) {
     const PlannedRun& planned = plan[k];
@@ -186,7 +146,7 @@ std::vector<CompareResult> run_sweep(const std::vector<PlannedRun>& plan,
     run.on_step = [&](double t, double end_time) { progress.step(t, end_time); };
     std::error_code ignored;
     fs::remove_all(run.out_dir, ignored);  // frames of an earlier compare must not mix in
-    progress.start_run(static_cast<int>(k), planned.name);
+    progress.start_run(static_cast<int>(k));
     try {
       result.summary = run_scene(run).summary;
     } catch (const std::exception& e) {
@@ -202,28 +162,28 @@ std::vector<CompareResult> run_sweep(const std::vector<PlannedRun>& plan,
   return results;
 }
 
-/// Sets the error against the reference run, frame by frame (particles matched by id), of
-/// every finished run; returns the warnings (no reference, unreadable frames).
-std::vector<std::string> measure_reference_errors(std::vector<CompareResult>& results,
-                                                  const fs::path& out, const Scene& scene) {
-  std::vector<std::string> warnings;
-  const CompareResult* reference = reference_result(results);
+/// Sets the error against the reference run of one resolution, frame by frame (particles
+/// matched by id), of its finished runs; adds the warnings (no reference, unreadable frames).
+void measure_resolution(std::vector<CompareResult>& results, const std::string& resolution,
+                        const fs::path& out, const Scene& scene,
+                        std::vector<std::string>& warnings) {
+  const CompareResult* reference = reference_result(results, resolution);
   const std::string reference_status =
       reference ? run_status(reference->summary) : std::string("missing");
-  if (!reference || (reference_status != "ok" && reference_status != "over_budget")) {
-    warnings.push_back("the reference run " + (reference ? reference->run.name : std::string()) +
-                       " " + reference_status + ": no reference errors");
-    return warnings;
+  const std::string name = reference ? reference->run.name : std::string();
+  if (!reference || (!is_finished(reference_status) && reference_status != "over_budget")) {
+    warnings.push_back("the reference run " + name + " " + reference_status +
+                       ": no reference errors");
+    return;
   }
-  if (reference_status != "ok")
-    warnings.push_back("the reference run " + reference->run.name +
+  if (!is_finished(reference_status))
+    warnings.push_back("the reference run " + name +
                        " went over budget: the reference errors use the frames it reached, and "
                        "the end-time error is not available");
   try {
-    const std::vector<ParticleFrame> reference_frames =
-        read_frame_series(out / "runs" / reference->run.name);
+    const std::vector<ParticleFrame> reference_frames = read_frame_series(out / "runs" / name);
     for (CompareResult& r : results) {
-      if (run_status(r.summary) != "ok") continue;
+      if (r.run.resolution != resolution || !is_finished(run_status(r.summary))) continue;
       try {
         r.reference = reference_error(
             read_frame_series(out / "runs" / r.run.name), reference_frames,
@@ -233,20 +193,18 @@ std::vector<std::string> measure_reference_errors(std::vector<CompareResult>& re
       }
     }
   } catch (const std::exception& e) {
-    warnings.push_back(std::string("cannot read the reference frames: ") + e.what());
+    warnings.push_back("cannot read the reference frames of " + name + ": " + e.what());
   }
-  return warnings;
 }
 
 /// Writes compare.csv, compare.md and (with options.plot) compare.png into `out`; a plot that
 /// fails adds a warning.
-void write_compare_files(const CompareTable& table, const SweepInputs& inputs,
+void write_compare_files(const CompareTable& table, const std::vector<ResolutionLevel>& levels,
                          const CompareOptions& options, const Scene& scene,
                          const std::vector<CompareResult>& results, const fs::path& out,
                          std::vector<std::string>& warnings) {
   write_file_atomic(out / "compare.csv", compare_csv(table));
-  write_file_atomic(out / "compare.md",
-                    compare_markdown(table, inputs, options, scene.name, results));
+  write_file_atomic(out / "compare.md", compare_markdown(table, levels, options, scene, results));
   if (options.plot) {
     const std::string problem = plot_compare(out / "compare.csv", out / "compare.png");
     if (!problem.empty())
@@ -260,17 +218,21 @@ void write_compare_files(const CompareTable& table, const SweepInputs& inputs,
 int run_compare(const CompareOptions& options, std::vector<CompareResult>* results_out) {
   const Scene scene = load_scene(options.scene_path, options.overrides);  // bad input throws here
   if (options.threads > 0) omp_set_num_threads(options.threads);
-  const SweepInputs inputs = sweep_inputs(scene);
-  const std::vector<PlannedRun> plan = plan_compare(inputs, options);
+  const std::vector<ResolutionLevel> levels = resolution_levels(options);
+  const std::vector<PlannedRun> plan = plan_compare(levels, options);
+  check_planned_scenes(plan, options);
 
   const fs::path out(options.out_dir);
   fs::create_directories(out / "runs");
   std::vector<CompareResult> results = run_sweep(plan, options, out);
-  std::vector<std::string> warnings = measure_reference_errors(results, out, scene);
-  const CompareTable table = make_compare_table(results, inputs.spacing);
-  write_compare_files(table, inputs, options, scene, results, out, warnings);
+  std::vector<std::string> warnings;
+  for (const ResolutionLevel& level : levels)
+    measure_resolution(results, level.tag, out, scene, warnings);
+  const CompareTable table = make_compare_table(results, levels.front().inputs.spacing);
+  write_compare_files(table, levels, options, scene, results, out, warnings);
   if (!options.quiet) {
     std::printf("%s", text_table(table).c_str());
+    std::printf("%s\n", headline(table, error_target(scene, options)).c_str());
     std::printf(
         "results: %s, %s%s\n", (out / "compare.csv").c_str(), (out / "compare.md").c_str(),
         fs::exists(out / "compare.png") ? (", " + (out / "compare.png").string()).c_str() : "");

@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "app/compare_plan.hpp"
+#include "app/compare_report.hpp"
+#include "app/compare_solvers.hpp"
 #include "app/compare_table.hpp"
 #include "app/vtu.hpp"
 

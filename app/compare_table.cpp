@@ -23,14 +23,17 @@ std::string run_status(const nlohmann::json& summary) {
   return summary.value("status", std::string("failed"));
 }
 
+bool is_finished(const std::string& status) { return status == "ok" || status == "degraded"; }
+
 std::string status_for_people(const std::string& status) {
   return status == "over_budget" ? "over budget" : status;
 }
 
-const CompareResult* reference_result(const std::vector<CompareResult>& results) {
+const CompareResult* reference_result(const std::vector<CompareResult>& results,
+                                      const std::string& resolution) {
   const CompareResult* reference = nullptr;
   for (const CompareResult& r : results)
-    if (r.run.reference) reference = &r;
+    if (r.run.reference && r.run.resolution == resolution) reference = &r;
   return reference;
 }
 
@@ -102,6 +105,12 @@ std::vector<std::string> table_columns(const std::vector<std::string>& metrics) 
   std::vector<std::string> columns = {"name",
                                       "solver",
                                       "series",
+                                      "setting",
+                                      "registry_solver",
+                                      "resolution",
+                                      "particles_across",
+                                      "spacing",
+                                      "particles",
                                       "stiffness",
                                       "is_reference",
                                       "dt",
@@ -124,52 +133,67 @@ std::vector<std::string> table_columns(const std::vector<std::string>& metrics) 
   return columns;
 }
 
-/// The row of one run, in the order of table_columns.
+/// The cells from the name to the tolerance, in the order of table_columns.
+void add_run_cells(std::vector<CompareCell>& row, const CompareResult& r, long steps) {
+  using Cell = CompareCell;
+  auto num = [](double x) { return Cell::of_number(x); };
+  auto optional = [&](double x) { return std::isnan(x) ? Cell{} : num(x); };
+  row.push_back(Cell::of_text(r.run.name));
+  row.push_back(Cell::of_text(r.run.solver));
+  row.push_back(Cell::of_text(r.run.series));
+  row.push_back(Cell::of_text(r.run.setting));
+  row.push_back(Cell::of_text(r.run.registry_solver));
+  row.push_back(Cell::of_text(r.run.resolution));
+  row.push_back(r.run.particles_across > 0 ? num(r.run.particles_across) : Cell{});
+  row.push_back(r.run.spacing > 0 ? num(r.run.spacing) : Cell{});
+  row.push_back(r.run.particles > 0 ? num(r.run.particles) : Cell{});
+  row.push_back(Cell::of_text(r.run.stiffness));
+  row.push_back(Cell::of_text(r.run.reference ? "yes" : "no"));
+  // A CFL-stepped run's step is adaptive: its column is the mean step taken.
+  if (r.run.dt > 0)
+    row.push_back(num(r.run.dt));
+  else if (steps > 0)
+    row.push_back(num(r.summary.value("simulated_time", 0.0) / steps));
+  else
+    row.push_back(Cell{});
+  row.push_back(num(r.run.bulk_modulus));
+  row.push_back(num(r.run.sound_speed));
+  row.push_back(optional(r.run.cfl));
+  row.push_back(optional(r.run.density_tolerance));
+}
+
+/// The row of one run, in the order of table_columns; the reference errors per spacing use
+/// the run's own spacing (else `spacing`).
 std::vector<CompareCell> table_row(const CompareResult& r, const std::vector<std::string>& metrics,
                                    double spacing) {
   using Cell = CompareCell;
   const nlohmann::json& s = r.summary;
   const std::string status = run_status(s);
-  const bool ip = r.run.solver == "ip";
+  const bool newton = r.run.registry_solver == "ip";
   auto num = [](double x) { return Cell::of_number(x); };
   auto from_summary = [&](const std::string& key) {
     return s.contains(key) ? num(number_or_nan(s, key)) : Cell{};
   };
   std::vector<Cell> row;
-  row.push_back(Cell::of_text(r.run.name));
-  row.push_back(Cell::of_text(r.run.solver));
-  row.push_back(Cell::of_text(r.run.series));
-  row.push_back(Cell::of_text(r.run.stiffness));
-  row.push_back(Cell::of_text(r.run.reference ? "yes" : "no"));
-  // WCSPH's step is adaptive: its column is the mean step taken.
-  const long steps = s.value("steps", 0L);
-  if (ip)
-    row.push_back(num(r.run.dt));
-  else if (steps > 0)
-    row.push_back(num(s.value("simulated_time", 0.0) / steps));
-  else
-    row.push_back(Cell{});
-  row.push_back(num(r.run.bulk_modulus));
-  row.push_back(num(r.run.sound_speed));
-  row.push_back(ip ? Cell{} : num(r.run.cfl));
-  row.push_back(ip ? num(r.run.density_tolerance) : Cell{});
+  add_run_cells(row, r, s.value("steps", 0L));
   row.push_back(Cell::of_text(status));
   row.push_back(from_summary("wall_time_s"));
   row.push_back(from_summary("steps"));
   row.push_back(from_summary("simulated_time"));
-  row.push_back(ip ? from_summary("newton_iterations_total") : Cell{});
-  row.push_back(ip ? from_summary("newton_iterations_mean") : Cell{});
+  row.push_back(newton ? from_summary("newton_iterations_total") : Cell{});
+  row.push_back(newton ? from_summary("newton_iterations_mean") : Cell{});
   const nlohmann::json& ms = s.value("metrics", nlohmann::json::object());
   for (const std::string& m : metrics)
     row.push_back(ms.contains(m) ? num(number_or_nan(ms, m)) : Cell{});
   row.push_back(from_summary("max_density_error"));
   row.push_back(from_summary("mean_density_error"));
   row.push_back(from_summary("penetrations"));
-  if (status == "ok") {
+  const double s_run = r.run.spacing > 0 ? r.run.spacing : spacing;
+  if (is_finished(status)) {
     row.push_back(num(r.reference.end));
-    row.push_back(num(r.reference.end / spacing));
+    row.push_back(num(r.reference.end / s_run));
     row.push_back(num(r.reference.frames));
-    row.push_back(num(r.reference.frames / spacing));
+    row.push_back(num(r.reference.frames / s_run));
     row.push_back(num(r.reference.frames_used));
   } else {
     for (int k = 0; k < 5; ++k) row.push_back(Cell{});
@@ -199,7 +223,7 @@ std::vector<std::vector<bool>> best_cells(const CompareTable& table) {
     std::map<std::string, double> lowest;
     auto eligible = [&](const std::vector<CompareCell>& row) {
       if (row[c].kind != CompareCell::number || !std::isfinite(row[c].number_value)) return false;
-      if (status >= 0 && row[status].value != "ok") return false;
+      if (status >= 0 && !is_finished(row[status].value)) return false;
       if (reference_column && reference >= 0 && row[reference].value == "yes") return false;
       return true;
     };
@@ -238,6 +262,16 @@ std::string human_number(double x) {
   return g3(x);
 }
 
+/// The columns of the full table shown to people: everything but the curve label, the short
+/// table's setting, the registry name, the level tag (in the name) and the message (all in
+/// the CSV).
+bool shown_in_markdown(const std::string& column) {
+  return column != "series" && column != "message" && column != "setting" &&
+         column != "registry_solver" && column != "resolution";
+}
+
+}  // namespace
+
 std::string human_cell(const CompareCell& cell, const std::string& column) {
   switch (cell.kind) {
     case CompareCell::empty:
@@ -245,7 +279,8 @@ std::string human_cell(const CompareCell& cell, const std::string& column) {
     case CompareCell::number:
       // Physical quantities to 3 digits (1e+06 Pa, not 1000000); counts in full.
       if (column == "dt" || column == "bulk_modulus" || column == "sound_speed" ||
-          column == "cfl" || column == "density_tolerance")
+          column == "cfl" || column == "density_tolerance" || column == "spacing" ||
+          column == "particles_across")
         return std::isfinite(cell.number_value) ? g3(cell.number_value)
                                                 : human_number(cell.number_value);
       return human_number(cell.number_value);
@@ -254,13 +289,6 @@ std::string human_cell(const CompareCell& cell, const std::string& column) {
   }
   return "";
 }
-
-/// The columns shown to people: everything but the curve label and the message (both in the CSV).
-bool shown_in_markdown(const std::string& column) {
-  return column != "series" && column != "message";
-}
-
-}  // namespace
 
 std::string compare_csv(const CompareTable& table) {
   std::string out;
@@ -303,60 +331,6 @@ std::string markdown_table(const CompareTable& table) {
     out += "\n";
   }
   return out;
-}
-
-std::string compare_markdown(const CompareTable& table, const SweepInputs& in,
-                             const CompareOptions& options, const std::string& scene_name,
-                             const std::vector<CompareResult>& results) {
-  std::string md = "# Work-precision comparison: " + scene_name + "\n\n";
-  md += "Scene `" + options.scene_path + "`";
-  if (!options.overrides.empty()) {
-    md += " with";
-    for (const std::string& o : options.overrides) md += " `--set " + o + "`";
-  }
-  md += format(": %dD, %d particles, spacing s = %s m, end time %s s, output every %s s.\n",
-               in.dimension, in.particles, g3(in.spacing).c_str(), g3(in.end_time).c_str(),
-               g3(in.output_interval).c_str());
-  std::string blas, threads;
-  for (const CompareResult& r : results) {
-    if (r.summary.contains("blas")) blas = r.summary.value("blas", std::string());
-    if (r.summary.contains("threads")) threads = std::to_string(r.summary.value("threads", 0));
-  }
-  md += "Every run used " + (threads.empty() ? std::string("the same number of") : threads) +
-        " OpenMP thread(s)" + (blas.empty() ? std::string() : ", BLAS `" + blas + "`") +
-        (options.budget > 0 ? ", a wall-time budget of " + g3(options.budget) + " s per run"
-                            : std::string()) +
-        ".\n\n";
-  md += "Sweep: the scene's bulk modulus κ = " + g3(in.bulk_modulus) +
-        " Pa (c = √(κ/ρ0) = " + g3(in.sound_speed) + " m/s), v_max = " + g3(in.max_speed) +
-        " m/s, WCSPH CFL step at the scene's stiffness " + g3(in.wcsph_cfl) +
-        " r_s / (c + v_max) = " + g3(in.wcsph_cfl_dt) + " s. ";
-  const CompareResult* reference = reference_result(results);
-  if (reference)
-    md += "Reference: `" + reference->run.name + "` (IP, h = " + g3(reference->run.dt) +
-          " s, density tolerance " + g3(reference->run.density_tolerance) + ", status " +
-          run_status(reference->summary) + ").";
-  md += "\n\n";
-  md += markdown_table(table);
-  md +=
-      "\n**Bold**: the lowest value of an error column among each solver's finished runs (the "
-      "reference run left out of the reference columns). `dt` is the IP step, or WCSPH's mean "
-      "step; `bulk_modulus` is ρ0 c², WCSPH's effective stiffness at an artificial sound speed. "
-      "`reference_position_rms` is the RMS particle-position difference to the reference run at "
-      "the end time (m, and per particle spacing), `reference_position_rms_frames` the same over "
-      "every output frame after t = 0 (`reference_frames` of them). The scene metrics are those "
-      "of docs/scenes.md. Every column is described in docs/results.md.\n\n";
-  md += "![Work-precision diagram: error against wall time](compare.png)\n";
-  std::string notes;
-  for (const CompareResult& r : results) {
-    const std::string status = run_status(r.summary);
-    const std::string message = r.summary.value("message", std::string());
-    if (status != "ok" || !message.empty())
-      notes += "- `" + r.run.name + "` (" + status_for_people(status) +
-               "): " + (message.empty() ? "no message" : message) + "\n";
-  }
-  if (!notes.empty()) md += "\nRuns that did not finish:\n\n" + notes;
-  return md;
 }
 
 std::string text_table(const CompareTable& table) {

@@ -27,15 +27,22 @@ struct CompareResult {
   ReferenceError reference;
 };
 
-/// The status of a run from its summary: "ok", "over_budget" or "failed" (also when the
-/// summary has none).
+/// The status of a run from its summary: "ok", "degraded", "over_budget", "interrupted" or
+/// "failed" (also when the summary has none).
 std::string run_status(const nlohmann::json& summary);
+
+/// Whether a run with this status finished its simulated time: "ok", or "degraded" (finished,
+/// but some Newton step hit the iteration cap). Finished runs have reference errors and stand
+/// in the tables' best values, the Pareto fronts and the headline; degraded ones are marked.
+bool is_finished(const std::string& status);
 
 /// A status as people read it: "over budget" for "over_budget".
 std::string status_for_people(const std::string& status);
 
-/// The reference run among the results (the last one marked), or nullptr.
-const CompareResult* reference_result(const std::vector<CompareResult>& results);
+/// The reference run of a resolution (PlannedRun::resolution, "" at the scene's own spacing)
+/// among the results: the last one marked, or nullptr.
+const CompareResult* reference_result(const std::vector<CompareResult>& results,
+                                      const std::string& resolution = "");
 
 /// A table cell: text, or a number (NaN printed as nan), or empty.
 struct CompareCell {
@@ -61,8 +68,12 @@ CompareTable make_compare_table(const std::vector<CompareResult>& results, doubl
 bool is_error_column(const std::string& name);
 
 /// For each cell, whether it is the best (lowest finite) value of an error column among the
-/// status-"ok" rows of its solver (the reference row excluded from the reference_* columns).
+/// finished (is_finished) rows of its solver (the reference row excluded from the reference_* columns).
 std::vector<std::vector<bool>> best_cells(const CompareTable& table);
+
+/// A cell as the Markdown and text tables print it (3 significant digits for physical
+/// quantities, counts in full, the status as people read it).
+std::string human_cell(const CompareCell& cell, const std::string& column);
 
 /// compare.csv: a header line, then one line per run; numbers at full precision, text quoted
 /// when it holds a comma, a quote or a line break.
@@ -71,12 +82,6 @@ std::string compare_csv(const CompareTable& table);
 /// The table in Markdown (numbers to 3 significant digits, the best of each solver in bold,
 /// the message column left out).
 std::string markdown_table(const CompareTable& table);
-
-/// compare.md: a header describing the scene and the sweep, the table, the legend, the figure
-/// and the messages of the runs that did not finish.
-std::string compare_markdown(const CompareTable& table, const SweepInputs& inputs,
-                             const CompareOptions& options, const std::string& scene_name,
-                             const std::vector<CompareResult>& results);
 
 /// The final table on stdout: name, status, step, wall time, steps, Newton iterations and the
 /// error columns, aligned as plain text.

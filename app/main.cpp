@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "app/compare.hpp"
+#include "app/compare_solvers.hpp"
 #include "app/run.hpp"
 #include "scenes/scene_parser.hpp"
 
@@ -52,11 +53,14 @@ int main(int argc, char** argv) {
   CLI::App* compare_cmd = app.add_subcommand(
       "compare",
       "Work-precision sweep: each solver over its accuracy knob (IP: step and Newton tolerance; "
-      "WCSPH: CFL factor at the scene's stiffness and at c = 10 v_max); writes compare.csv, "
-      "compare.md, compare.png and runs/<name>/ (docs/results.md)");
+      "WCSPH: CFL factor at the scene's stiffness and at c = 10 v_max), optionally at several "
+      "resolutions; writes compare.csv, compare.md, compare.png and runs/<name>/ "
+      "(docs/results.md)");
   compare_cmd->add_option("scene", compare.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
   compare_cmd->add_option("--out", compare.out_dir, "Output folder")->required();
-  compare_cmd->add_option("--solvers", compare.solvers, "Solvers to sweep, comma-separated: ip,wcsph")
+  compare_cmd->add_option("--solvers", compare.solvers,
+                          "Solvers to sweep, comma-separated: " + ipsph::known_compare_solvers() +
+                              " (docs/results.md)")
       ->delimiter(',')
       ->capture_default_str();
   compare_cmd->add_option("--dts", compare.dts,
@@ -69,6 +73,21 @@ int main(int argc, char** argv) {
                           "IP density tolerances: the first at every step, the others at two "
                           "middle steps (default: the scene's and 10 times it)")
       ->delimiter(',');
+  compare_cmd->add_option("--dfsph-tolerances", compare.dfsph_tolerances,
+                          "DFSPH density tolerances: the first at every CFL factor, the others at "
+                          "two middle ones (default: the scene's)")
+      ->delimiter(',');
+  compare_cmd->add_option("--resolutions", compare.resolutions,
+                          "Run the whole sweep at each resolution: particles across the scene's "
+                          "validation length (column width, drop radius, tank width; "
+                          "docs/results.md), comma-separated")
+      ->delimiter(',');
+  compare_cmd->add_option("--spacings", compare.spacings,
+                          "The same as particle spacings in m (instead of --resolutions)")
+      ->delimiter(',');
+  compare_cmd->add_option("--error-target", compare.error_target,
+                          "The error the headline asks for, in the scene metric's units "
+                          "(default: the scene's validation.error_target)");
   compare_cmd->add_option("--set", compare.overrides, "Override a scene field of every run: path=value (repeatable)");
   compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run (default: all cores)");
   compare_cmd->add_option("--budget", compare.budget, "Wall-time budget of each run in s; a run past it stops as over_budget (0: none)")

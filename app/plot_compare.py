@@ -3,11 +3,13 @@
 
     /usr/bin/python3 app/plot_compare.py DIR/compare.csv DIR/compare.png
 
-One panel per error metric found in the CSV (log error against log wall time), one curve per
-series (the IP solver per Newton tolerance, WCSPH per stiffness), each point labelled with
-its knob (the IP step h or the WCSPH CFL factor). Only runs with status "ok" are drawn; the
-others are counted in the title. Needs Debian's python3-matplotlib; exits non-zero with a
-message on stderr if it cannot plot.
+One panel per error metric found in the CSV (log error against log wall time). Each solver has
+its colour; each of its series (an IP tolerance, a WCSPH stiffness, ...) a shade of it, and
+each resolution a marker shape, so a solver's curves span step and resolution together. Each
+solver's Pareto front over all its runs (no faster run of it has a lower error) is the thick
+translucent staircase of its colour. Finished runs are drawn: "ok" filled, "degraded" (some
+Newton step hit the iteration cap) hollow; runs over budget or failed are counted in the title.
+Needs Debian's python3-matplotlib; exits non-zero with a message on stderr if it cannot plot.
 """
 
 import csv
@@ -16,24 +18,130 @@ import sys
 
 # (column, axis label) in panel order; a panel is drawn when some run has a positive value.
 PANELS = [
-    ("reference_position_rms_per_spacing", "position RMS vs reference at end / s"),
-    ("reference_position_rms_frames_per_spacing", "position RMS vs reference, all frames / s"),
     ("front_rms_error", "surge front RMS error (Z, units of a)"),
     ("front_rms_error_shifted", "surge front RMS error, best T shift"),
     ("height_rms_error", "column height RMS error (H)"),
     ("semi_axis_error", "max relative semi-axis error"),
     ("pressure_rms_error", "hydrostatic pressure RMS / (rho0 g H)"),
+    ("reference_position_rms_per_spacing", "position RMS vs reference at end / s"),
+    ("reference_position_rms_frames_per_spacing", "position RMS vs reference, all frames / s"),
     ("max_density_error", "max compression (rho/rho0 - 1)"),
     ("mean_density_error", "mean compression"),
 ]
 
+FINISHED = ("ok", "degraded")
+# One colour map per solver (its series take shades of it), in the order solvers appear.
+COLOUR_MAPS = ["Blues", "Reds", "Greens", "Purples", "Oranges", "Greys", "YlOrBr", "PuRd"]
+MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*"]
+
 
 def number(text):
     try:
-        value = float(text)
+        return float(text)
     except (TypeError, ValueError):
         return math.nan
-    return value
+
+
+def unique(values):
+    out = []
+    for v in values:
+        if v not in out:
+            out.append(v)
+    return out
+
+
+def pareto(points):
+    """The points (x, y) no other point beats in both (<= in both, < in one), sorted by x."""
+    front = [p for p in points
+             if not any(q[0] <= p[0] and q[1] <= p[1] and (q[0] < p[0] or q[1] < p[1])
+                        for q in points)]
+    return sorted(set(front))
+
+
+def knob(row):
+    if number(row.get("cfl")) > 0:
+        return f"λ={number(row['cfl']):.2g}"
+    if number(row.get("dt")) > 0:
+        return f"h={number(row['dt']):.2g}"
+    return ""
+
+
+def styles(rows, plt):
+    """Colour of each series (by solver, shaded) and marker of each resolution."""
+    solvers = unique(r["solver"] for r in rows)
+    colour = {}
+    for k, solver in enumerate(solvers):
+        cmap = plt.get_cmap(COLOUR_MAPS[k % len(COLOUR_MAPS)])
+        series = unique(r["series"] for r in rows if r["solver"] == solver)
+        for j, name in enumerate(series):
+            colour[name] = cmap(0.9 - 0.45 * j / max(1, len(series) - 1) if len(series) > 1 else 0.8)
+        colour[solver] = cmap(0.8)
+    resolutions = unique(r.get("resolution", "") for r in rows)
+    marker = {res: MARKERS[k % len(MARKERS)] for k, res in enumerate(resolutions)}
+    return solvers, colour, marker
+
+
+def draw_panel(ax, column, label, rows, solvers, colour, marker):
+    for name in unique(r["series"] for r in rows):
+        points = []
+        for r in rows:
+            x, y = number(r["wall_time_s"]), number(r[column])
+            if r["series"] == name and x > 0 and y > 0 and math.isfinite(x) and math.isfinite(y):
+                points.append((x, y, r))
+        if not points:
+            continue
+        c = colour[name]
+        ax.plot([p[0] for p in points], [p[1] for p in points], color=c, linewidth=1.0,
+                label=name, zorder=2)
+        for x, y, r in points:
+            hollow = r["status"] == "degraded"
+            ax.plot([x], [y], marker=marker[r.get("resolution", "")], color=c, markersize=5.5,
+                    markerfacecolor="white" if hollow else c, markeredgewidth=1.2, zorder=3)
+            ax.annotate(knob(r) + (" (ref)" if r.get("is_reference") == "yes" else ""), (x, y),
+                        fontsize=5.5, xytext=(3, 3), textcoords="offset points", color=c)
+    for solver in solvers:
+        # The front over all the solver's runs at every resolution (a reference run's own zero
+        # error is not on the log axis).
+        points = [(number(r["wall_time_s"]), number(r[column])) for r in rows
+                  if r["solver"] == solver]
+        points = [p for p in points if p[0] > 0 and p[1] > 0 and all(map(math.isfinite, p))]
+        front = pareto(points)
+        if front:
+            # Held level to the solver's slowest run: everything right of the staircase and
+            # above it is beaten by a front point (a one-point front shows as a bar).
+            xs = [p[0] for p in front] + [max(p[0] for p in points)]
+            ys = [p[1] for p in front] + [front[-1][1]]
+            ax.step(xs, ys, where="post",
+                    color=colour[solver], linewidth=5, alpha=0.25, solid_capstyle="round",
+                    zorder=1)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel(label)
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def legend_handles(rows, solvers, colour, marker, plt):
+    from matplotlib.lines import Line2D
+    handles = []
+    for solver in solvers:
+        handles.append(Line2D([], [], color=colour[solver], linewidth=5, alpha=0.25,
+                              label=f"{solver}: Pareto front"))
+        for name in unique(r["series"] for r in rows if r["solver"] == solver):
+            handles.append(Line2D([], [], color=colour[name], linewidth=1.0, label=name))
+    resolutions = unique(r.get("resolution", "") for r in rows)
+    if len(resolutions) > 1:
+        for res in resolutions:
+            across = next((r.get("particles_across", "") for r in rows
+                           if r.get("resolution", "") == res), "")
+            particles = next((r.get("particles", "") for r in rows
+                              if r.get("resolution", "") == res), "")
+            text = f"n = {number(across):.3g} ({particles} particles)" if across else res
+            handles.append(Line2D([], [], color="black", marker=marker[res], linestyle="none",
+                                  label=text))
+    handles.append(Line2D([], [], color="black", marker="o", markerfacecolor="white",
+                          linestyle="none", label="degraded (hollow)"))
+    return handles
 
 
 def main(argv):
@@ -56,68 +164,33 @@ def main(argv):
     if not rows:
         print(f"plot_compare.py: {csv_path} has no runs", file=sys.stderr)
         return 1
-    finished = [r for r in rows if r.get("status") == "ok"]
+    finished = [r for r in rows if r.get("status") in FINISHED]
     skipped = len(rows) - len(finished)
 
-    panels = []
-    for column, label in PANELS:
-        if column in rows[0] and any(number(r[column]) > 0 for r in finished):
-            panels.append((column, label))
+    panels = [(c, label) for c, label in PANELS
+              if c in rows[0] and any(number(r[c]) > 0 for r in finished)]
     if not panels:
         panels = [("wall_time_s", "wall time (no error metric available)")]
 
-    series = []
-    for r in finished:
-        if r["series"] not in series:
-            series.append(r["series"])
-
+    solvers, colour, marker = styles(finished or rows, plt)
     columns = min(3, len(panels))
     lines = math.ceil(len(panels) / columns)
-    figure, axes = plt.subplots(lines, columns, figsize=(5.2 * columns, 4.0 * lines), squeeze=False)
-    ip_colours = ["#1f77b4", "#17becf", "#2ca02c", "#9467bd"]
-    wcsph_colours = ["#d62728", "#ff7f0e", "#8c564b", "#e377c2"]
-    style = {}
-    for name in series:
-        if name.startswith("wcsph"):
-            style[name] = (wcsph_colours[sum(1 for s in style if s.startswith("wcsph")) % 4], "s")
-        else:
-            style[name] = (ip_colours[sum(1 for s in style if not s.startswith("wcsph")) % 4], "o")
-
+    figure, axes = plt.subplots(lines, columns, figsize=(5.0 * columns + 3.2, 4.0 * lines),
+                                squeeze=False)
     for k, (column, label) in enumerate(panels):
         ax = axes[k // columns][k % columns]
-        for name in series:
-            points = []
-            for r in finished:
-                if r["series"] != name:
-                    continue
-                x, y = number(r["wall_time_s"]), number(r[column])
-                if x > 0 and y > 0 and math.isfinite(x) and math.isfinite(y):
-                    knob = f"h={float(r['dt']):.2g}" if r["solver"] == "ip" else f"λ={float(r['cfl']):.2g}"
-                    points.append((x, y, knob, r.get("is_reference") == "yes"))
-            if not points:
-                continue
-            colour, marker = style[name]
-            ax.plot([p[0] for p in points], [p[1] for p in points], marker=marker, color=colour,
-                    label=name, linewidth=1.2, markersize=5)
-            for x, y, knob, reference in points:
-                ax.annotate(knob + (" (ref)" if reference else ""), (x, y), fontsize=6,
-                            xytext=(3, 3), textcoords="offset points", color=colour)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("wall time (s)")
-        ax.set_ylabel(label)
-        ax.grid(True, which="both", alpha=0.3)
-        if k == 0 and ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
+        draw_panel(ax, column, label, finished, solvers, colour, marker)
         if not finished:
             ax.text(0.5, 0.5, "no run finished", transform=ax.transAxes, ha="center")
     for k in range(len(panels), lines * columns):
         axes[k // columns][k % columns].axis("off")
     title = "Work-precision: error against wall time"
     if skipped:
-        title += f" ({skipped} run(s) failed or over budget, not shown)"
+        title += f" ({skipped} run(s) over budget or failed, not shown)"
     figure.suptitle(title)
-    figure.tight_layout()
+    figure.legend(handles=legend_handles(finished or rows, solvers, colour, marker, plt),
+                  loc="center right", fontsize=7, frameon=False)
+    figure.tight_layout(rect=(0, 0, 1 - 3.0 / (5.0 * columns + 3.2), 1))
     figure.savefig(png_path, dpi=110)
     return 0
 

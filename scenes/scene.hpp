@@ -111,6 +111,8 @@ struct ValidationSpec {
   double column_width = 0;   // martin_moyce: a
   double column_height = 0;  // martin_moyce: n^2 a
   std::string data_file;     // reference CSV; default from type, searched in ../shared/data etc.
+  double error_target = 0;   // the error `ipsph compare` calls acceptable, in the metric's units
+                             // (0: none)
 };
 
 struct Scene {

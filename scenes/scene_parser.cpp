@@ -218,15 +218,16 @@ class SceneParser {
     reader.choice("type", validation.type, {"martin_moyce", "elliptical_drop", "hydrostatic"},
                   Presence::required);
     if (validation.type == "martin_moyce") {
-      reader.only_keys({"type", "column_width", "column_height", "data_file"});
+      reader.only_keys({"type", "column_width", "column_height", "data_file", "error_target"});
       reader.number("column_width", validation.column_width, Bound::positive, Presence::required);
       reader.number("column_height", validation.column_height, Bound::positive, Presence::required);
     } else if (validation.type == "elliptical_drop") {
-      reader.only_keys({"type", "data_file"});
+      reader.only_keys({"type", "data_file", "error_target"});
     } else {
-      reader.only_keys({"type"});  // the exact solution p = rho0 g (H - y) needs no data
+      reader.only_keys({"type", "error_target"});  // p = rho0 g (H - y) needs no data
     }
     reader.string("data_file", validation.data_file);
+    reader.number("error_target", validation.error_target, Bound::positive);
     return validation;
   }
 

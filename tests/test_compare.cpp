@@ -334,6 +334,7 @@ CompareResult result(const std::string& name, const std::string& solver, const s
   CompareResult r;
   r.run.name = name;
   r.run.solver = solver;
+  r.run.registry_solver = solver;
   r.run.series = solver == "ip" ? "ip, tol 0.001" : "wcsph, scene stiffness (c = 31.6 m/s)";
   r.run.stiffness = "scene";
   r.run.dt = solver == "ip" ? 0.002 : 0;
