@@ -29,7 +29,8 @@ void SweepEta::finished(int run, double seconds) {
   if (run >= 0 && run < static_cast<int>(seconds_.size())) seconds_[run] = std::max(seconds, 0.0);
 }
 
-double SweepEta::rate(const std::string& solver) const {
+double SweepEta::rate(const std::string& solver, double running_rate,
+                      const std::string& running_solver) const {
   double same_s = 0, same_w = 0, all_s = 0, all_w = 0;
   for (std::size_t k = 0; k < seconds_.size(); ++k) {
     if (seconds_[k] < 0) continue;
@@ -41,7 +42,9 @@ double SweepEta::rate(const std::string& solver) const {
     }
   }
   if (same_w > 0) return same_s / same_w;
-  return all_w > 0 ? all_s / all_w : unknown;
+  // A solver's first run says more about its next runs than other solvers' runs do.
+  if (solver == running_solver && !std::isnan(running_rate)) return running_rate;
+  return all_w > 0 ? all_s / all_w : running_rate;
 }
 
 double SweepEta::remaining(int run, double fraction, double seconds) const {
@@ -52,15 +55,12 @@ double SweepEta::remaining(int run, double fraction, double seconds) const {
                                                          : unknown;
   auto cap = [&](double t) { return budget_ > 0 ? std::min(t, budget_) : t; };
   // The running run: its own pace once it has one, else that of finished runs.
-  double current = std::isnan(own_rate) ? rate(solver_[run]) * work_[run] * (1 - fraction)
-                                        : seconds * (1 - fraction) / fraction;
+  double current = std::isnan(own_rate)
+                       ? rate(solver_[run], unknown, solver_[run]) * work_[run] * (1 - fraction)
+                       : seconds * (1 - fraction) / fraction;
   if (budget_ > 0) current = std::min(current, std::max(budget_ - seconds, 0.0));
   double total = current;
-  for (int k = run + 1; k < n; ++k) {
-    double r = rate(solver_[k]);
-    if (std::isnan(r)) r = own_rate;
-    total += cap(r * work_[k]);
-  }
+  for (int k = run + 1; k < n; ++k) total += cap(rate(solver_[k], own_rate, solver_[run]) * work_[k]);
   return total;
 }
 

@@ -13,8 +13,9 @@
 namespace ipsph {
 
 /// The time a sweep has left: each run's expected work (PlannedRun::work) times the seconds
-/// per unit of work measured on the finished runs of the same registry solver (else of any
-/// solver, else the running run's own rate so far), each run capped by the budget.
+/// per unit of work measured on the finished runs of the same registry solver (else the
+/// running run's own rate so far, if of that solver, else the finished runs' of any solver),
+/// each run capped by the budget.
 class SweepEta {
  public:
   SweepEta(const std::vector<PlannedRun>& plan, double budget);
@@ -25,7 +26,11 @@ class SweepEta {
   double remaining(int run, double fraction, double seconds) const;
 
  private:
-  double rate(const std::string& solver) const;  // s per unit of work; NaN if unknown
+  /// Seconds per unit of work of `solver`'s runs: measured on its finished runs, else the
+  /// running run's rate if it is of that solver, else the finished runs' of any solver, else
+  /// the running run's; NaN if unknown.
+  double rate(const std::string& solver, double running_rate,
+              const std::string& running_solver) const;
   std::vector<double> work_;
   std::vector<std::string> solver_;
   std::vector<double> seconds_;  // < 0: not finished

@@ -120,12 +120,13 @@ std::vector<SolverBest> best_of_each_solver(const CompareTable& table, const Err
 /// "`name` (n = 20, h = 0.002 s, tol 0.001; degraded): 1.23 s, error 0.0456".
 std::string describe_run(const CompareTable& table, int r, const std::string& metric) {
   const auto& row = table.rows[r];
-  std::string setting = text_at(row, table.column("setting"));
+  std::string about = text_at(row, table.column("setting"));
   const double across = number_at(row, table.column("particles_across"));
-  if (std::isfinite(across)) setting = "n = " + g3(across) + (setting.empty() ? "" : ", ") + setting;
-  if (text_at(row, table.column("status")) == "degraded") setting += "; degraded";
-  return "`" + text_at(row, table.column("name")) + "` (" + setting + "): " +
-         g3(number_at(row, table.column("wall_time_s"))) + " s, error " +
+  if (std::isfinite(across)) about = "n = " + g3(across) + (about.empty() ? "" : ", ") + about;
+  if (text_at(row, table.column("status")) == "degraded")
+    about += (about.empty() ? "" : "; ") + std::string("degraded");
+  return "`" + text_at(row, table.column("name")) + "`" + (about.empty() ? "" : " (" + about + ")") +
+         ": " + g3(number_at(row, table.column("wall_time_s"))) + " s, error " +
          g3(number_at(row, table.column(metric)));
 }
 

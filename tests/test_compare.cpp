@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -11,13 +12,16 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "app/compare.hpp"
+#include "app/compare_progress.hpp"
 #include "app/output.hpp"
 #include "app/vtu.hpp"
 #include "tests/test_support.hpp"
 #include "scenes/scene_parser.hpp"
+#include "solvers/solver.hpp"
 
 namespace ipsph {
 namespace {
@@ -523,6 +527,394 @@ TEST(CompareEndToEnd, BadInputThrowsBeforeAnyRun) {
   options.solvers = {"sph"};
   EXPECT_THROW(run_compare(options), std::invalid_argument);
   EXPECT_FALSE(fs::exists(options.out_dir));
+}
+
+// --- resolutions -------------------------------------------------------------------------
+
+ResolutionLevel level(const std::string& tag, double across, double spacing) {
+  ResolutionLevel l;
+  l.tag = tag;
+  l.label = "n = " + tag.substr(1);
+  l.particles_across = across;
+  l.overrides = {"particle_spacing=" + std::to_string(spacing)};
+  l.inputs = dam_break_inputs();
+  l.inputs.spacing = spacing;
+  l.inputs.support_radius = 2 * spacing;
+  l.inputs.wcsph_cfl_dt = 0.4 * l.inputs.support_radius / (l.inputs.sound_speed + l.inputs.max_speed);
+  return l;
+}
+
+TEST(CompareResolutions, EachLevelRunsTheWholeSweepWithItsOwnReference) {
+  CompareOptions options;
+  options.dts = {0.001, 0.004};
+  options.cfls = {0.4};
+  const std::vector<ResolutionLevel> levels = {level("n10", 10, 0.005715),
+                                               level("n20", 20, 0.0028575)};
+  const std::vector<PlannedRun> plan = plan_compare(levels, options);
+  // Per level: IP at 2 steps + the loose tolerance at the larger one, WCSPH at 2 stiffnesses.
+  ASSERT_EQ(plan.size(), 2u * 5u);
+  std::set<std::string> names;
+  int references = 0;
+  for (std::size_t k = 0; k < plan.size(); ++k) {
+    const PlannedRun& r = plan[k];
+    const bool coarse = k < 5;
+    EXPECT_TRUE(names.insert(r.name).second) << r.name;
+    EXPECT_EQ(r.name.rfind(coarse ? "n10_" : "n20_", 0), 0u) << r.name;
+    EXPECT_EQ(r.resolution, coarse ? "n10" : "n20");
+    EXPECT_EQ(r.particles_across, coarse ? 10 : 20);
+    EXPECT_DOUBLE_EQ(r.spacing, coarse ? 0.005715 : 0.0028575);
+    EXPECT_NE(r.series.find(coarse ? ", n = 10" : ", n = 20"), std::string::npos) << r.series;
+    // The spacing first, so the run's own knobs come after it.
+    ASSERT_FALSE(r.overrides.empty());
+    EXPECT_EQ(r.overrides.front(), levels[coarse ? 0 : 1].overrides.front());
+    EXPECT_GT(r.work, 0);
+    references += r.reference;
+  }
+  EXPECT_EQ(references, 2);
+  EXPECT_TRUE(plan[0].reference);
+  EXPECT_TRUE(plan[5].reference);
+  EXPECT_EQ(plan[5].name, "n20_ip_h0.001_tol0.001");
+}
+
+TEST(CompareResolutions, LevelsFromTheSceneCoarseFirst) {
+  TempFolder folder;
+  const fs::path scene_file = folder.path() / "tank.json";
+  std::ofstream(scene_file) << tiny_tank_scene(0.02);
+  CompareOptions options;
+  options.scene_path = scene_file.string();
+  // No list: the scene's own spacing, no tag, 10 particles across the 0.1 m tank.
+  std::vector<ResolutionLevel> levels = resolution_levels(options);
+  ASSERT_EQ(levels.size(), 1u);
+  EXPECT_EQ(levels[0].tag, "");
+  EXPECT_TRUE(levels[0].overrides.empty());
+  EXPECT_NEAR(levels[0].particles_across, 10, 1e-12);
+  EXPECT_EQ(levels[0].inputs.particles, 100);
+
+  options.resolutions = {10, 5};
+  levels = resolution_levels(options);
+  ASSERT_EQ(levels.size(), 2u);
+  EXPECT_EQ(levels[0].tag, "n5");
+  EXPECT_EQ(levels[0].inputs.particles, 25);
+  EXPECT_DOUBLE_EQ(levels[0].inputs.spacing, 0.02);
+  EXPECT_EQ(levels[0].overrides, (std::vector<std::string>{"particle_spacing=0.02"}));
+  EXPECT_EQ(levels[1].tag, "n10");
+  EXPECT_EQ(levels[1].inputs.particles, 100);
+
+  options.resolutions.clear();
+  options.spacings = {0.01, 0.02};
+  levels = resolution_levels(options);
+  ASSERT_EQ(levels.size(), 2u);
+  EXPECT_EQ(levels[0].tag, "s0.02");
+  EXPECT_EQ(levels[1].label, "s = 0.01 m");
+  EXPECT_NEAR(levels[1].particles_across, 10, 1e-12);
+
+  options.resolutions = {10};
+  EXPECT_THROW(resolution_levels(options), std::invalid_argument);  // both lists
+  options.spacings.clear();
+  options.resolutions = {0};
+  EXPECT_THROW(resolution_levels(options), std::invalid_argument);
+  options.resolutions = {0.5};  // s = 0.2 m: wider than the 0.1 m block
+  EXPECT_THROW(resolution_levels(options), SceneError);
+}
+
+// --- solver variants ---------------------------------------------------------------------
+
+bool in_registry(const std::string& name) {
+  const std::vector<std::string> names = solver_names();
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+TEST(CompareSolvers, VariantsMapToARegistrySolverAndOverrides) {
+  const SolverVariant lbfgs = solver_variant("ip-lbfgs");
+  EXPECT_EQ(lbfgs.registry_name, "ip");
+  EXPECT_EQ(lbfgs.overrides, (std::vector<std::string>{"solvers.ip.minimizer=lbfgs"}));
+  EXPECT_EQ(lbfgs.sweep, SweepKind::ip);
+  EXPECT_EQ(solver_variant("ip-linearized").overrides,
+            (std::vector<std::string>{"solvers.ip.bulk_model=linearized"}));
+  EXPECT_EQ(solver_variant("wcsph").sweep, SweepKind::wcsph);
+  EXPECT_TRUE(solver_variant("ip").overrides.empty());
+  EXPECT_THROW(solver_variant("sph"), std::invalid_argument);
+  // Every variant's solver and every registry solver is known; a variant whose solver this
+  // build lacks is a clear error.
+  for (const SolverVariant& v : solver_variants()) {
+    if (in_registry(v.registry_name)) {
+      EXPECT_NE(known_compare_solvers().find(v.name), std::string::npos) << v.name;
+    } else {
+      try {
+        solver_variant(v.name);
+        ADD_FAILURE() << v.name;
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find("this build does not have"), std::string::npos);
+      }
+    }
+  }
+  for (const std::string& name : solver_names()) EXPECT_EQ(solver_variant(name).registry_name, name);
+}
+
+TEST(CompareSolvers, AnIpVariantHasItsOwnRunsAndThePlainIpIsTheReference) {
+  CompareOptions options;
+  options.solvers = {"ip-lbfgs"};
+  options.dts = {0.001, 0.004};
+  options.tolerances = {1e-3};
+  const std::vector<PlannedRun> plan = plan_compare(dam_break_inputs(), options);
+  ASSERT_EQ(plan.size(), 3u);  // the extra plain IP reference, then the variant's two steps
+  EXPECT_EQ(plan[0].solver, "ip");
+  EXPECT_TRUE(plan[0].reference);
+  for (int k = 1; k < 3; ++k) {
+    EXPECT_EQ(plan[k].solver, "ip-lbfgs");
+    EXPECT_EQ(plan[k].registry_solver, "ip");
+    EXPECT_EQ(plan[k].name.rfind("ip-lbfgs_h", 0), 0u) << plan[k].name;
+    EXPECT_EQ(plan[k].series, "ip-lbfgs, tol 0.001");
+    EXPECT_TRUE(has_override(plan[k], "solvers.ip.minimizer=lbfgs"));
+    EXPECT_TRUE(has_override(plan[k], "solvers.ip.density_tolerance=0.001"));
+  }
+  options.solvers = {"ip", "ip-lbfgs", "ip"};  // each once
+  EXPECT_EQ(plan_compare(dam_break_inputs(), options).size(), 4u);
+}
+
+TEST(CompareSolvers, DfsphSweepsItsCflFactorAndTolerance) {
+  if (!in_registry("dfsph")) GTEST_SKIP() << "this build has no dfsph solver";
+  CompareOptions options;
+  options.solvers = {"dfsph"};
+  options.cfls = {0.2, 0.4, 0.8};
+  options.dfsph_tolerances = {1e-3, 1e-2};
+  const std::vector<PlannedRun> plan = plan_compare(dam_break_inputs(), options);
+  EXPECT_EQ(count_solver(plan, "dfsph"), 3 + 2);  // every factor, the loose tolerance at two
+  for (const PlannedRun& r : plan)
+    if (r.solver == "dfsph") {
+      EXPECT_TRUE(std::isfinite(r.cfl)) << r.name;
+    }
+}
+
+TEST(CompareSolvers, AVariantTheSceneFormatRejectsIsBadInputBeforeAnyRun) {
+  TempFolder folder;
+  const fs::path scene_file = folder.path() / "tank.json";
+  std::ofstream(scene_file) << tiny_tank_scene(0.02);
+  bool rejected = false;
+  try {
+    load_scene(scene_file.string(), solver_variant("ip-linearized").overrides);
+  } catch (const SceneError&) {
+    rejected = true;
+  }
+  if (!rejected) GTEST_SKIP() << "this build's scene format has solvers.ip.bulk_model";
+  CompareOptions options;
+  options.scene_path = scene_file.string();
+  options.out_dir = (folder.path() / "out").string();
+  options.solvers = {"ip", "ip-linearized"};
+  options.quiet = true;
+  try {
+    run_compare(options);
+    ADD_FAILURE() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("ip-linearized"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bulk_model"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(options.out_dir));
+}
+
+// --- degraded runs, Pareto fronts, the headline ------------------------------------------
+
+TEST(CompareTables, DegradedRunsStayInTheTablesMarked) {
+  std::vector<CompareResult> results = {
+      result("ip_ref", "ip", "ok", 5.0, 0.2, true, 0.0),
+      result("ip_capped", "ip", "degraded", 1.0, 0.01, false, 0.003),
+      result("ip_stopped", "ip", "over_budget", 9.0, 0.001, false, 0.001)};
+  const CompareTable table = make_compare_table(results, 0.01);
+  const int status = table.column("status"), front = table.column("front_rms_error");
+  EXPECT_EQ(table.rows[1][status].value, "degraded");
+  EXPECT_EQ(table.rows[1][table.column("reference_position_rms")].number_value, 0.003);
+  EXPECT_EQ(table.rows[2][table.column("reference_position_rms")].kind, CompareCell::empty);
+  EXPECT_TRUE(best_cells(table)[1][front]);
+  EXPECT_EQ(pareto_front(table, "front_rms_error"), (std::vector<bool>{false, true, false}));
+  EXPECT_NE(markdown_table(table).find("| degraded |"), std::string::npos);
+  const std::string brief = short_table(table, "front_rms_error");
+  EXPECT_NE(brief.find("| degraded |"), std::string::npos) << brief;
+  EXPECT_NE(brief.find("◆"), std::string::npos) << brief;
+}
+
+/// A table of runs (solver, status, wall time, front error); the rest as result() sets it.
+CompareTable runs_table(
+    const std::vector<std::tuple<std::string, std::string, double, double>>& runs) {
+  std::vector<CompareResult> results;
+  int k = 0;
+  for (const auto& [solver, status, wall, error] : runs)
+    results.push_back(result(solver + "_" + std::to_string(k++), solver, status, wall, error,
+                             false, 0.001));
+  return make_compare_table(results, 0.01);
+}
+
+TEST(CompareReport, ParetoFrontPerSolverOverAllItsRuns) {
+  const CompareTable table = runs_table({{"ip", "ok", 1.0, 0.5},
+                                         {"ip", "ok", 2.0, 0.3},
+                                         {"ip", "ok", 3.0, 0.4},   // beaten by the 2 s run
+                                         {"ip", "ok", 4.0, 0.1},
+                                         {"ip", "ok", 4.0, 0.2},   // as slow, worse
+                                         {"ip", "failed", 0.1, 0.01},  // not a result
+                                         {"wcsph", "ok", 0.5, 0.9},    // alone on its front
+                                         {"wcsph", "degraded", 0.7, 0.8},
+                                         {"wcsph", "ok", 0.6, 0.95}});
+  EXPECT_EQ(pareto_front(table, "front_rms_error"),
+            (std::vector<bool>{true, true, false, true, false, false, true, true, false}));
+  EXPECT_EQ(pareto_front(table, "no_such_column"), std::vector<bool>(9, false));
+}
+
+TEST(CompareReport, HeadlineNamesTheFastestSolverWithinTheTarget) {
+  const CompareTable table = runs_table({{"ip", "ok", 4.0, 0.10},
+                                         {"ip", "ok", 2.0, 0.14},
+                                         {"wcsph", "ok", 1.0, 0.12},
+                                         {"wcsph", "ok", 0.5, 0.30},
+                                         {"ip-lbfgs", "ok", 9.0, 0.50}});
+  ErrorTarget target{"front_rms_error", 0.15, "--error-target"};
+  std::string h = headline(table, target);
+  EXPECT_NE(h.find("**wcsph** is the fastest"), std::string::npos) << h;
+  EXPECT_NE(h.find("`wcsph_2`"), std::string::npos) << h;
+  EXPECT_NE(h.find("2× faster than ip"), std::string::npos) << h;  // 2 s against 1 s
+  EXPECT_NE(h.find("`ip_1`"), std::string::npos) << h;
+  EXPECT_NE(h.find("ip-lbfgs's lowest is 0.5"), std::string::npos) << h;
+  EXPECT_NE(h.find("(--error-target)"), std::string::npos) << h;
+
+  target.value = 0.11;  // only ip's slow run
+  h = headline(table, target);
+  EXPECT_NE(h.find("only **ip** is within it"), std::string::npos) << h;
+  EXPECT_NE(h.find("`ip_0`"), std::string::npos) << h;
+  EXPECT_NE(h.find("wcsph's lowest is 0.12"), std::string::npos) << h;
+
+  target.value = 0.05;
+  h = headline(table, target);
+  EXPECT_EQ(h.rfind("No run reaches", 0), 0u) << h;
+  EXPECT_NE(h.find("ip's lowest is 0.1 (`ip_0`)"), std::string::npos) << h;
+
+  target.value = 0;
+  EXPECT_EQ(headline(table, target).rfind("No error target is set", 0), 0u);
+
+  // One solver: its fastest run within the target; a degraded one says so.
+  const CompareTable one = runs_table({{"ip", "degraded", 1.0, 0.1}, {"ip", "ok", 3.0, 0.1}});
+  h = headline(one, {"front_rms_error", 0.15, "the scene's validation.error_target"});
+  EXPECT_NE(h.find("the fastest ip run is `ip_0`"), std::string::npos) << h;
+  EXPECT_NE(h.find("degraded"), std::string::npos) << h;
+}
+
+TEST(CompareReport, ErrorTargetFromTheOptionOrTheScene) {
+  Scene scene;
+  scene.validation.type = "martin_moyce";
+  scene.validation.error_target = 0.15;
+  CompareOptions options;
+  ErrorTarget target = error_target(scene, options);
+  EXPECT_EQ(target.metric, "front_rms_error");
+  EXPECT_EQ(target.value, 0.15);
+  options.error_target = 0.2;
+  target = error_target(scene, options);
+  EXPECT_EQ(target.value, 0.2);
+  EXPECT_EQ(target.source, "--error-target");
+  EXPECT_EQ(headline_metric("elliptical_drop"), "semi_axis_error");
+  EXPECT_EQ(headline_metric("hydrostatic"), "pressure_rms_error");
+  EXPECT_EQ(headline_metric(""), "reference_position_rms_frames_per_spacing");
+  EXPECT_EQ(load_scene("scenes/dam_break_2d.json").validation.error_target, 0.15);
+}
+
+// --- progress ----------------------------------------------------------------------------
+
+TEST(CompareProgress, EtaFromTheRatesOfFinishedRuns) {
+  std::vector<PlannedRun> plan(4);
+  const double work[] = {100, 100, 200, 1000};
+  const char* solver[] = {"ip", "ip", "ip", "wcsph"};
+  for (int k = 0; k < 4; ++k) {
+    plan[k].name = "run" + std::to_string(k);
+    plan[k].work = work[k];
+    plan[k].registry_solver = solver[k];
+  }
+  SweepEta eta(plan, 0);
+  EXPECT_TRUE(std::isnan(eta.remaining(0, 0.0, 0.0)));  // nothing measured yet
+  // Half of the first run in 1 s: 1 s more, 2 s for the next, 4 s, and the WCSPH run at the
+  // only rate known, 0.02 s per unit.
+  EXPECT_NEAR(eta.remaining(0, 0.5, 1.0), 1 + 2 + 4 + 20, 1e-12);
+  eta.finished(0, 2.0);
+  EXPECT_NEAR(eta.remaining(1, 0.0, 0.0), 2 + 4 + 20, 1e-12);
+  // The WCSPH run's own pace, once it has one.
+  eta.finished(1, 2.0);
+  eta.finished(2, 4.0);
+  EXPECT_NEAR(eta.remaining(3, 0.5, 1.0), 1.0, 1e-12);
+  SweepEta capped(plan, 3.0);  // the budget bounds each run
+  capped.finished(0, 2.0);
+  EXPECT_NEAR(capped.remaining(1, 0.0, 0.0), 2 + 3 + 3, 1e-12);
+
+  EXPECT_EQ(duration_for_people(42.4), "42 s");
+  EXPECT_EQ(duration_for_people(185), "3 min 05 s");
+  EXPECT_EQ(duration_for_people(3720), "1 h 02 min");
+  EXPECT_EQ(duration_for_people(std::nan("")), "?");
+}
+
+TEST(CompareProgress, PlainLinesWhenNotATerminal) {
+  std::vector<PlannedRun> plan(2);
+  plan[0].name = "n10_ip_h0.01_tol0.001";
+  plan[1].name = "n10_wcsph_scene_cfl0.4";
+  TempFolder folder;
+  const fs::path log = folder.path() / "progress.txt";
+  std::FILE* out = std::fopen(log.c_str(), "w");
+  ASSERT_NE(out, nullptr);
+  {
+    SweepProgress progress(plan, 0, true, false, out);
+    progress.start_run(0);
+    progress.step(0.5, 1.0);
+    EXPECT_EQ(progress.line().rfind("run 1 of 2: n10_ip_h0.01_tol0.001 (50%), elapsed ", 0), 0u)
+        << progress.line();
+    progress.finish_run("n10_ip_h0.01_tol0.001: ok");
+    progress.start_run(1);
+    EXPECT_NE(progress.line().find("ETA "), std::string::npos);
+    progress.done();
+  }
+  std::fclose(out);
+  const std::string text = read_text(log);
+  EXPECT_EQ(text.find('\r'), std::string::npos) << text;  // no redrawing in a log
+  EXPECT_NE(text.find("run 1 of 2 done: n10_ip_h0.01_tol0.001: ok\n"), std::string::npos) << text;
+}
+
+// --- a resolution sweep end to end -------------------------------------------------------
+
+TEST(CompareEndToEnd, ResolutionSweepHasRowsForEverySolverAtEveryResolution) {
+  TempFolder folder;
+  const fs::path scene_file = folder.path() / "tank.json";
+  std::ofstream(scene_file) << tiny_tank_scene(0.02);
+  CompareOptions options;
+  options.scene_path = scene_file.string();
+  options.out_dir = (folder.path() / "out").string();
+  options.resolutions = {5, 10};
+  options.dts = {0.01};
+  options.tolerances = {1e-3};
+  options.cfls = {0.4};
+  options.error_target = 0.5;
+  options.threads = 1;
+  options.quiet = true;
+  options.plot = python_has_matplotlib();
+  std::vector<CompareResult> results;
+  ASSERT_EQ(run_compare(options, &results), 0);
+  // Per resolution: IP at one step (the reference), WCSPH at two stiffnesses.
+  ASSERT_EQ(results.size(), 6u);
+  const fs::path out = options.out_dir;
+  const std::string csv = read_text(out / "compare.csv");
+  const std::vector<std::string> lines = lines_of(csv);
+  ASSERT_EQ(lines.size(), 7u);
+  const CompareTable table = make_compare_table(results, 0.01);
+  const int particles = table.column("particles"), across = table.column("particles_across");
+  ASSERT_GE(particles, 0);
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    const bool coarse = k < 3;
+    EXPECT_EQ(table.rows[k][particles].number_value, coarse ? 25 : 100) << k;
+    EXPECT_NEAR(table.rows[k][across].number_value, coarse ? 5 : 10, 1e-12) << k;
+    const nlohmann::json summary =
+        nlohmann::json::parse(read_text(out / "runs" / results[k].run.name / "summary.json"));
+    EXPECT_EQ(summary["particles"], coarse ? 25 : 100) << results[k].run.name;
+    EXPECT_EQ(results[k].reference.frames_used, 2) << results[k].run.name;  // its own reference
+  }
+  EXPECT_TRUE(results[0].run.reference);
+  EXPECT_TRUE(results[3].run.reference);
+  const std::string md = read_text(out / "compare.md");
+  EXPECT_NE(md.find("At `pressure_rms_error` ≤ 0.5 (--error-target)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| solver | n | particles | setting |"), std::string::npos);
+  EXPECT_NE(md.find("Sweep at n = 10"), std::string::npos);
+  if (options.plot) {
+    EXPECT_TRUE(fs::exists(out / "compare.png"));
+  }
 }
 
 }  // namespace
