@@ -158,7 +158,9 @@ PlannedRun planned(const SweepInputs& in, const SolverVariant& v, const std::str
   r.bulk_modulus = in.bulk_modulus;
   r.spacing = in.spacing;
   r.particles = in.particles;
-  r.work = in.particles * std::max(1.0, steps);
+  // An IP step (a few Newton iterations, each a sparse factorization) costs some ten times
+  // an explicit step: the ETA's prior until runs of the solver have been timed.
+  r.work = in.particles * std::max(1.0, steps) * (v.registry_name == "ip" ? 10.0 : 1.0);
   r.overrides = v.overrides;
   return r;
 }
@@ -228,9 +230,9 @@ void add_reference(std::vector<PlannedRun>& plan, const SweepInputs& in, const S
       return;
     }
   }
-  PlannedRun r = ip_run(in, plain_ip(), reference_dt, tolerance,
-                        "ip_reference_h" + g3(reference_dt) + "_tol" + g3(tolerance),
-                        "ip reference");
+  PlannedRun r =
+      ip_run(in, plain_ip(), reference_dt, tolerance,
+             "ip_reference_h" + g3(reference_dt) + "_tol" + g3(tolerance), "ip reference");
   r.reference = true;
   plan.insert(plan.begin(), r);
 }
@@ -260,7 +262,9 @@ std::vector<PlannedRun> wcsph_runs(const SweepInputs& in, const SolverVariant& v
       r.cfl = cfl;
       r.sound_speed = s.sound_speed;
       r.bulk_modulus = in.rest_density * s.sound_speed * s.sound_speed;
-      r.setting = "λ = " + g3(cfl) + ", c = " + g3(s.sound_speed) + " m/s (" + s.label + ")";
+      r.setting = "λ = " + g3(cfl) +
+                  (s.key == "scene" ? " at the scene's c = " : " at c = 10 v_max = ") +
+                  g3(s.sound_speed) + " m/s";
       r.overrides.push_back("solvers.wcsph.cfl=" + exact(cfl));
       r.overrides.push_back("solvers.wcsph.sound_speed=" + exact(s.override_speed));
       plan.push_back(r);
@@ -288,8 +292,8 @@ std::vector<PlannedRun> dfsph_runs(const SweepInputs& in, const SolverVariant& v
       for (int i = 0; i < static_cast<int>(cfls.size()); ++i) indices.push_back(i);
     }
     for (int i : indices) {
-      const double step = in.max_speed > 0 ? cfls[i] * in.support_radius / in.max_speed
-                                           : in.output_interval;
+      const double step =
+          in.max_speed > 0 ? cfls[i] * in.support_radius / in.max_speed : in.output_interval;
       PlannedRun r = planned(in, v, v.name + "_cfl" + g3(cfls[i]) + tol,
                              scene_tolerance ? v.name : v.name + ", tol " + g3(tolerance),
                              in.end_time / std::min(step, in.output_interval));

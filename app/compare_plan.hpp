@@ -66,13 +66,13 @@ struct ResolutionLevel {
 
 /// One run of the sweep.
 struct PlannedRun {
-  std::string name;            // folder under DIR/runs/, unique in the sweep
-  std::string solver;          // the --solvers name, e.g. "ip", "ip-lbfgs", "wcsph"
-  std::string registry_solver; // the solver it runs (solvers/solver.hpp), e.g. "ip"
-  std::string series;          // curve of the work-precision diagram, e.g. "ip, tol 0.001"
-  std::string setting;         // its knobs for people, e.g. "h = 0.002 s, tol 0.001"
-  std::string stiffness;       // "scene" (the scene's kappa) or "10 v_max" (artificial c)
-  double dt = 0;               // a fixed step (IP), or 0 (CFL step)
+  std::string name;             // folder under DIR/runs/, unique in the sweep
+  std::string solver;           // the --solvers name, e.g. "ip", "ip-lbfgs", "wcsph"
+  std::string registry_solver;  // the solver it runs (solvers/solver.hpp), e.g. "ip"
+  std::string series;           // curve of the work-precision diagram, e.g. "ip, tol 0.001"
+  std::string setting;          // its knobs for people, e.g. "h = 0.002 s, tol 0.001"
+  std::string stiffness;        // "scene" (the scene's kappa) or "10 v_max" (artificial c)
+  double dt = 0;                // a fixed step (IP), or 0 (CFL step)
   double cfl = std::numeric_limits<double>::quiet_NaN();                // WCSPH's, DFSPH's lambda
   double density_tolerance = std::numeric_limits<double>::quiet_NaN();  // IP's, DFSPH's eps_rho
   double sound_speed = 0;   // m/s, the c the run's stiffness corresponds to
@@ -81,8 +81,8 @@ struct PlannedRun {
   double particles_across = 0;  // of its resolution
   double spacing = 0;           // m
   int particles = 0;
-  std::string resolution;   // the level's tag ("" at the scene's own spacing)
-  double work = 0;          // particles x the steps it is expected to take (the ETA's weight)
+  std::string resolution;  // the level's tag ("" at the scene's own spacing)
+  double work = 0;         // particles x the steps it is expected to take (the ETA's weight)
   std::vector<std::string> overrides;  // the run's own --set (after the user's)
 };
 

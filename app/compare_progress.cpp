@@ -51,8 +51,8 @@ double SweepEta::remaining(int run, double fraction, double seconds) const {
   const int n = static_cast<int>(work_.size());
   if (run < 0 || run >= n) return 0;
   fraction = std::clamp(fraction, 0.0, 1.0);
-  const double own_rate = fraction > 0.02 && seconds > 0 ? seconds / (fraction * work_[run])
-                                                         : unknown;
+  const double own_rate =
+      fraction > 0.02 && seconds > 0 ? seconds / (fraction * work_[run]) : unknown;
   auto cap = [&](double t) { return budget_ > 0 ? std::min(t, budget_) : t; };
   // The running run: its own pace once it has one, else that of finished runs.
   double current = std::isnan(own_rate)
@@ -60,7 +60,8 @@ double SweepEta::remaining(int run, double fraction, double seconds) const {
                        : seconds * (1 - fraction) / fraction;
   if (budget_ > 0) current = std::min(current, std::max(budget_ - seconds, 0.0));
   double total = current;
-  for (int k = run + 1; k < n; ++k) total += cap(rate(solver_[k], own_rate, solver_[run]) * work_[k]);
+  for (int k = run + 1; k < n; ++k)
+    total += cap(rate(solver_[k], own_rate, solver_[run]) * work_[k]);
   return total;
 }
 
@@ -93,8 +94,8 @@ std::string SweepProgress::line() const {
   const double left = eta_.remaining(index_, fraction_, since(run_start_));
   return text::format("run %d of %d: ", index_ + 1, n) + name +
          text::format(" (%.0f%%), elapsed ", 100 * fraction_) + duration_for_people(since(start_)) +
-         ", ETA " + (std::isnan(left) ? std::string("after the first run")
-                                       : duration_for_people(left));
+         ", ETA " +
+         (std::isnan(left) ? std::string("after the first run") : duration_for_people(left));
 }
 
 void SweepProgress::show(bool force) {

@@ -28,7 +28,8 @@ std::string text_at(const std::vector<CompareCell>& row, int column) {
 bool counts_for(const CompareTable& table, const std::vector<CompareCell>& row,
                 const std::string& error_column) {
   if (!is_finished(text_at(row, table.column("status")))) return false;
-  if (error_column.rfind("reference_", 0) == 0 && text_at(row, table.column("is_reference")) == "yes")
+  if (error_column.rfind("reference_", 0) == 0 &&
+      text_at(row, table.column("is_reference")) == "yes")
     return false;
   return std::isfinite(number_at(row, table.column("wall_time_s"))) &&
          std::isfinite(number_at(row, table.column(error_column)));
@@ -117,7 +118,7 @@ std::vector<SolverBest> best_of_each_solver(const CompareTable& table, const Err
   return best;
 }
 
-/// "`name` (n = 20, h = 0.002 s, tol 0.001; degraded): 1.23 s, error 0.0456".
+/// "`name` (n = 20, h = 0.002 s, tol 0.001; degraded) in 1.23 s, error 0.0456".
 std::string describe_run(const CompareTable& table, int r, const std::string& metric) {
   const auto& row = table.rows[r];
   std::string about = text_at(row, table.column("setting"));
@@ -125,8 +126,9 @@ std::string describe_run(const CompareTable& table, int r, const std::string& me
   if (std::isfinite(across)) about = "n = " + g3(across) + (about.empty() ? "" : ", ") + about;
   if (text_at(row, table.column("status")) == "degraded")
     about += (about.empty() ? "" : "; ") + std::string("degraded");
-  return "`" + text_at(row, table.column("name")) + "`" + (about.empty() ? "" : " (" + about + ")") +
-         ": " + g3(number_at(row, table.column("wall_time_s"))) + " s, error " +
+  return "`" + text_at(row, table.column("name")) + "`" +
+         (about.empty() ? "" : " (" + about + ")") + " in " +
+         g3(number_at(row, table.column("wall_time_s"))) + " s, error " +
          g3(number_at(row, table.column(metric)));
 }
 
@@ -135,10 +137,10 @@ std::string describe_run(const CompareTable& table, int r, const std::string& me
 std::string headline(const CompareTable& table, const ErrorTarget& target) {
   if (!(target.value > 0))
     return "No error target is set (the scene's `validation.error_target` or `--error-target`): "
-           "each solver's Pareto front of wall time against " + target.metric +
-           " is marked in the table and the figure.";
-  const std::string within = "`" + target.metric + "` ≤ " + g3(target.value) + " (" +
-                             target.source + ")";
+           "each solver's Pareto front of wall time against " +
+           target.metric + " is marked in the table and the figure.";
+  const std::string within =
+      "`" + target.metric + "` ≤ " + g3(target.value) + " (" + target.source + ")";
   if (table.column(target.metric) < 0) return "No run reports `" + target.metric + "`.";
   std::vector<SolverBest> best = best_of_each_solver(table, target);
   const int wall = table.column("wall_time_s"), error = table.column(target.metric);
@@ -155,25 +157,29 @@ std::string headline(const CompareTable& table, const ErrorTarget& target) {
   std::string out;
   if (reaching.empty()) {
     out = "No run reaches " + within + ":";
-    for (std::size_t k = 0; k < missing.size(); ++k) out += (k ? "; " : " ") + lowest_of(missing[k]);
+    for (std::size_t k = 0; k < missing.size(); ++k)
+      out += (k ? "; " : " ") + lowest_of(missing[k]);
     return out + ".";
   }
   const SolverBest& first = reaching.front();
   if (best.size() == 1)
-    return "At " + within + ", the fastest " + first.solver + " run is " +
+    return "At " + within + ", the fastest " + first.solver + " run within it is " +
            describe_run(table, first.fastest, target.metric) + ".";
   out = "At " + within + ", " + (reaching.size() == 1 ? "only " : "") + "**" + first.solver +
         "** is " + (reaching.size() == 1 ? "within it" : "the fastest") + ": " +
         describe_run(table, first.fastest, target.metric);
   const double fastest = number_at(table.rows[first.fastest], wall);
   for (std::size_t k = 1; k < reaching.size(); ++k)
-    out += std::string(k == 1 ? ", " : "; ") +
-           format("%.3g× faster than ", number_at(table.rows[reaching[k].fastest], wall) / fastest) +
-           reaching[k].solver + " (" + describe_run(table, reaching[k].fastest, target.metric) + ")";
+    out +=
+        std::string("; ") +
+        format("%.3g× faster than ", number_at(table.rows[reaching[k].fastest], wall) / fastest) +
+        reaching[k].solver + ", whose fastest run within it is " +
+        describe_run(table, reaching[k].fastest, target.metric);
   out += ".";
   if (!missing.empty()) {
     out += " Not within it:";
-    for (std::size_t k = 0; k < missing.size(); ++k) out += (k ? "; " : " ") + lowest_of(missing[k]);
+    for (std::size_t k = 0; k < missing.size(); ++k)
+      out += (k ? "; " : " ") + lowest_of(missing[k]);
     out += ".";
   }
   return out;
@@ -281,8 +287,8 @@ std::string sweep_paragraph(const std::vector<ResolutionLevel>& levels,
   for (const ResolutionLevel& level : levels) {
     const SweepInputs& in = level.inputs;
     md += "Sweep" + (level.label.empty() ? std::string() : " at " + level.label) +
-          ": the scene's bulk modulus κ = " + g3(in.bulk_modulus) + " Pa (c = √(κ/ρ0) = " +
-          g3(in.sound_speed) + " m/s), v_max = " + g3(in.max_speed) +
+          ": the scene's bulk modulus κ = " + g3(in.bulk_modulus) +
+          " Pa (c = √(κ/ρ0) = " + g3(in.sound_speed) + " m/s), v_max = " + g3(in.max_speed) +
           " m/s, WCSPH CFL step at the scene's stiffness " + g3(in.wcsph_cfl) +
           " r_s / (c + v_max) = " + g3(in.wcsph_cfl_dt) + " s. ";
     if (const CompareResult* reference = reference_result(results, level.tag))
@@ -317,13 +323,14 @@ std::string compare_markdown(const CompareTable& table, const std::vector<Resolu
   md += scene_paragraph(levels, options, results);
   md += sweep_paragraph(levels, results);
   md += short_table(table, target.metric);
-  md += "\nOne row per run, grouped by solver. n: particles across the scene's validation length "
-        "(scenes/refine.hpp); errors in the units of docs/scenes.md (\"Validation metrics\"); "
-        "compression is ρ/ρ0 − 1. ◆: on the solver's Pareto front of wall time against `" +
-        target.metric +
-        "` over all its runs at every resolution (no faster run of it has a lower error). "
-        "\"degraded\": the run finished but some Newton step hit the iteration cap; it stays in "
-        "the tables, the fronts and the figure (hollow marker).\n\n";
+  md +=
+      "\nOne row per run, grouped by solver. n: particles across the scene's validation length "
+      "(scenes/refine.hpp); errors in the units of docs/scenes.md (\"Validation metrics\"); "
+      "compression is ρ/ρ0 − 1. ◆: on the solver's Pareto front of wall time against `" +
+      target.metric +
+      "` over all its runs at every resolution (no faster run of it has a lower error). "
+      "\"degraded\": the run finished but some Newton step hit the iteration cap; it stays in "
+      "the tables, the fronts and the figure (hollow marker).\n\n";
   md += "All columns:\n\n" + markdown_table(table);
   md +=
       "\n**Bold**: the lowest value of an error column among each solver's finished runs (the "

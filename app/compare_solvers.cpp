@@ -42,9 +42,9 @@ SolverVariant solver_variant(const std::string& name) {
   for (const SolverVariant& v : solver_variants()) {
     if (v.name != name) continue;
     if (!in_registry(v.registry_name))
-      throw std::invalid_argument("--solvers: '" + name + "' runs the solver '" +
-                                  v.registry_name + "', which this build does not have (known: " +
-                                  known_compare_solvers() + ")");
+      throw std::invalid_argument(
+          "--solvers: '" + name + "' runs the solver '" + v.registry_name +
+          "', which this build does not have (known: " + known_compare_solvers() + ")");
     return v;
   }
   if (in_registry(name)) return {name, name, {}, SweepKind::single};

@@ -68,7 +68,8 @@ CompareTable make_compare_table(const std::vector<CompareResult>& results, doubl
 bool is_error_column(const std::string& name);
 
 /// For each cell, whether it is the best (lowest finite) value of an error column among the
-/// finished (is_finished) rows of its solver (the reference row excluded from the reference_* columns).
+/// finished (is_finished) rows of its solver (the reference row excluded from the reference_*
+/// columns).
 std::vector<std::vector<bool>> best_cells(const CompareTable& table);
 
 /// A cell as the Markdown and text tables print it (3 significant digits for physical

@@ -27,6 +27,62 @@ int run_command(const ipsph::RunOptions& options) {
   return outcome.exit_code;
 }
 
+/// `ipsph compare` and its options (docs/results.md, "How the comparison is made").
+CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare) {
+  CLI::App* compare_cmd = app.add_subcommand(
+      "compare",
+      "Work-precision sweep: each solver over its accuracy knob (IP: step and Newton tolerance; "
+      "WCSPH: CFL factor at the scene's stiffness and at c = 10 v_max), optionally at several "
+      "resolutions; writes compare.csv, compare.md, compare.png and runs/<name>/ "
+      "(docs/results.md)");
+  compare_cmd->add_option("scene", compare.scene_path, "Scene file (JSON, see docs/scenes.md)")
+      ->required();
+  compare_cmd->add_option("--out", compare.out_dir, "Output folder")->required();
+  compare_cmd
+      ->add_option("--solvers", compare.solvers,
+                   "Solvers to sweep, comma-separated: " + ipsph::known_compare_solvers() +
+                       " (docs/results.md)")
+      ->delimiter(',')
+      ->capture_default_str();
+  compare_cmd->add_option("--dts", compare.dts,
+                          "IP time steps in s, comma-separated (default: up to 5 steps from the "
+                          "WCSPH CFL step to the output interval)")
+      ->delimiter(',');
+  compare_cmd->add_option("--cfls", compare.cfls, "WCSPH and DFSPH CFL factors, comma-separated (default: 0.1,0.2,0.4)")
+      ->delimiter(',');
+  compare_cmd->add_option("--tolerances", compare.tolerances,
+                          "IP density tolerances: the first at every step, the others at two "
+                          "middle steps (default: the scene's and 10 times it)")
+      ->delimiter(',');
+  compare_cmd
+      ->add_option("--dfsph-tolerances", compare.dfsph_tolerances,
+                   "DFSPH density tolerances: the first at every CFL factor, the others at "
+                   "two middle ones (default: the scene's)")
+      ->delimiter(',');
+  compare_cmd
+      ->add_option("--resolutions", compare.resolutions,
+                   "Run the whole sweep at each resolution: particles across the scene's "
+                   "validation length (column width, drop radius, tank width; "
+                   "docs/results.md), comma-separated")
+      ->delimiter(',');
+  compare_cmd
+      ->add_option("--spacings", compare.spacings,
+                   "The same as particle spacings in m (instead of --resolutions)")
+      ->delimiter(',');
+  compare_cmd->add_option("--error-target", compare.error_target,
+                          "The error the headline asks for, in the scene metric's units "
+                          "(default: the scene's validation.error_target)");
+  compare_cmd->add_option("--set", compare.overrides, "Override a scene field of every run: path=value (repeatable)");
+  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run (default: all cores)");
+  compare_cmd->add_option("--budget", compare.budget, "Wall-time budget of each run in s; a run past it stops as over_budget (0: none)")
+      ->capture_default_str();
+  compare_cmd->add_option("--reference-dt", compare.reference_dt,
+                          "Step of an extra IP reference run (default: the reference is the IP run at the smallest step)");
+  compare_cmd->add_flag("--no-plot", [&](int64_t) { compare.plot = false; }, "Do not write compare.png");
+  compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
+  return compare_cmd;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -50,52 +106,7 @@ int main(int argc, char** argv) {
   run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
 
   ipsph::CompareOptions compare;
-  CLI::App* compare_cmd = app.add_subcommand(
-      "compare",
-      "Work-precision sweep: each solver over its accuracy knob (IP: step and Newton tolerance; "
-      "WCSPH: CFL factor at the scene's stiffness and at c = 10 v_max), optionally at several "
-      "resolutions; writes compare.csv, compare.md, compare.png and runs/<name>/ "
-      "(docs/results.md)");
-  compare_cmd->add_option("scene", compare.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
-  compare_cmd->add_option("--out", compare.out_dir, "Output folder")->required();
-  compare_cmd->add_option("--solvers", compare.solvers,
-                          "Solvers to sweep, comma-separated: " + ipsph::known_compare_solvers() +
-                              " (docs/results.md)")
-      ->delimiter(',')
-      ->capture_default_str();
-  compare_cmd->add_option("--dts", compare.dts,
-                          "IP time steps in s, comma-separated (default: up to 5 steps from the "
-                          "WCSPH CFL step to the output interval)")
-      ->delimiter(',');
-  compare_cmd->add_option("--cfls", compare.cfls, "WCSPH CFL factors, comma-separated (default: 0.1,0.2,0.4)")
-      ->delimiter(',');
-  compare_cmd->add_option("--tolerances", compare.tolerances,
-                          "IP density tolerances: the first at every step, the others at two "
-                          "middle steps (default: the scene's and 10 times it)")
-      ->delimiter(',');
-  compare_cmd->add_option("--dfsph-tolerances", compare.dfsph_tolerances,
-                          "DFSPH density tolerances: the first at every CFL factor, the others at "
-                          "two middle ones (default: the scene's)")
-      ->delimiter(',');
-  compare_cmd->add_option("--resolutions", compare.resolutions,
-                          "Run the whole sweep at each resolution: particles across the scene's "
-                          "validation length (column width, drop radius, tank width; "
-                          "docs/results.md), comma-separated")
-      ->delimiter(',');
-  compare_cmd->add_option("--spacings", compare.spacings,
-                          "The same as particle spacings in m (instead of --resolutions)")
-      ->delimiter(',');
-  compare_cmd->add_option("--error-target", compare.error_target,
-                          "The error the headline asks for, in the scene metric's units "
-                          "(default: the scene's validation.error_target)");
-  compare_cmd->add_option("--set", compare.overrides, "Override a scene field of every run: path=value (repeatable)");
-  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run (default: all cores)");
-  compare_cmd->add_option("--budget", compare.budget, "Wall-time budget of each run in s; a run past it stops as over_budget (0: none)")
-      ->capture_default_str();
-  compare_cmd->add_option("--reference-dt", compare.reference_dt,
-                          "Step of an extra IP reference run (default: the reference is the IP run at the smallest step)");
-  compare_cmd->add_flag("--no-plot", [&](int64_t) { compare.plot = false; }, "Do not write compare.png");
-  compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
+  CLI::App* compare_cmd = add_compare_command(app, compare);
 
   try {
     app.parse(argc, argv);

@@ -81,39 +81,43 @@ def styles(rows, plt):
     return solvers, colour, marker
 
 
+def usable(x, y):
+    return x > 0 and y > 0 and math.isfinite(x) and math.isfinite(y)
+
+
 def draw_panel(ax, column, label, rows, solvers, colour, marker):
-    for name in unique(r["series"] for r in rows):
-        points = []
-        for r in rows:
-            x, y = number(r["wall_time_s"]), number(r[column])
-            if r["series"] == name and x > 0 and y > 0 and math.isfinite(x) and math.isfinite(y):
-                points.append((x, y, r))
-        if not points:
-            continue
-        c = colour[name]
-        ax.plot([p[0] for p in points], [p[1] for p in points], color=c, linewidth=1.0,
-                label=name, zorder=2)
-        for x, y, r in points:
-            hollow = r["status"] == "degraded"
-            ax.plot([x], [y], marker=marker[r.get("resolution", "")], color=c, markersize=5.5,
-                    markerfacecolor="white" if hollow else c, markeredgewidth=1.2, zorder=3)
-            ax.annotate(knob(r) + (" (ref)" if r.get("is_reference") == "yes" else ""), (x, y),
-                        fontsize=5.5, xytext=(3, 3), textcoords="offset points", color=c)
+    fronts = {}
     for solver in solvers:
         # The front over all the solver's runs at every resolution (a reference run's own zero
         # error is not on the log axis).
         points = [(number(r["wall_time_s"]), number(r[column])) for r in rows
                   if r["solver"] == solver]
-        points = [p for p in points if p[0] > 0 and p[1] > 0 and all(map(math.isfinite, p))]
+        points = [p for p in points if usable(*p)]
         front = pareto(points)
+        fronts[solver] = set(front)
         if front:
             # Held level to the solver's slowest run: everything right of the staircase and
             # above it is beaten by a front point (a one-point front shows as a bar).
             xs = [p[0] for p in front] + [max(p[0] for p in points)]
             ys = [p[1] for p in front] + [front[-1][1]]
-            ax.step(xs, ys, where="post",
-                    color=colour[solver], linewidth=5, alpha=0.25, solid_capstyle="round",
-                    zorder=1)
+            ax.step(xs, ys, where="post", color=colour[solver], linewidth=6, alpha=0.3,
+                    solid_capstyle="round", zorder=1)
+    for name in unique(r["series"] for r in rows):
+        points = [(number(r["wall_time_s"]), number(r[column]), r) for r in rows
+                  if r["series"] == name]
+        points = [p for p in points if usable(p[0], p[1])]
+        if not points:
+            continue
+        c = colour[name]
+        ax.plot([p[0] for p in points], [p[1] for p in points], color=c, linewidth=1.0, zorder=2)
+        for x, y, r in points:
+            hollow = r["status"] == "degraded"
+            ax.plot([x], [y], marker=marker[r.get("resolution", "")], color=c, markersize=5.5,
+                    markerfacecolor="white" if hollow else c, markeredgewidth=1.2, zorder=3)
+            # Only the front's points are labelled with their knob: the rest would crowd it.
+            if (x, y) in fronts[r["solver"]]:
+                ax.annotate(knob(r), (x, y), fontsize=6, xytext=(3, 3),
+                            textcoords="offset points", color=c)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time (s)")
@@ -125,7 +129,7 @@ def legend_handles(rows, solvers, colour, marker, plt):
     from matplotlib.lines import Line2D
     handles = []
     for solver in solvers:
-        handles.append(Line2D([], [], color=colour[solver], linewidth=5, alpha=0.25,
+        handles.append(Line2D([], [], color=colour[solver], linewidth=6, alpha=0.3,
                               label=f"{solver}: Pareto front"))
         for name in unique(r["series"] for r in rows if r["solver"] == solver):
             handles.append(Line2D([], [], color=colour[name], linewidth=1.0, label=name))
@@ -173,10 +177,12 @@ def main(argv):
         panels = [("wall_time_s", "wall time (no error metric available)")]
 
     solvers, colour, marker = styles(finished or rows, plt)
+    handles = legend_handles(finished or rows, solvers, colour, marker, plt)
     columns = min(3, len(panels))
     lines = math.ceil(len(panels) / columns)
-    figure, axes = plt.subplots(lines, columns, figsize=(5.0 * columns + 3.2, 4.0 * lines),
-                                squeeze=False)
+    spare = lines * columns - len(panels)  # an empty cell holds the legend
+    width = 5.0 * columns + (0 if spare else 3.2)
+    figure, axes = plt.subplots(lines, columns, figsize=(width, 4.0 * lines), squeeze=False)
     for k, (column, label) in enumerate(panels):
         ax = axes[k // columns][k % columns]
         draw_panel(ax, column, label, finished, solvers, colour, marker)
@@ -184,13 +190,17 @@ def main(argv):
             ax.text(0.5, 0.5, "no run finished", transform=ax.transAxes, ha="center")
     for k in range(len(panels), lines * columns):
         axes[k // columns][k % columns].axis("off")
-    title = "Work-precision: error against wall time"
+    title = "Work-precision: error against wall time (labels: the knob of each Pareto point)"
     if skipped:
-        title += f" ({skipped} run(s) over budget or failed, not shown)"
+        title += f"; {skipped} run(s) over budget or failed, not shown"
     figure.suptitle(title)
-    figure.legend(handles=legend_handles(finished or rows, solvers, colour, marker, plt),
-                  loc="center right", fontsize=7, frameon=False)
-    figure.tight_layout(rect=(0, 0, 1 - 3.0 / (5.0 * columns + 3.2), 1))
+    if spare:
+        axes[-1][columns - spare].legend(handles=handles, loc="center left", fontsize=7.5,
+                                         frameon=False)
+        figure.tight_layout()
+    else:
+        figure.legend(handles=handles, loc="center right", fontsize=7, frameon=False)
+        figure.tight_layout(rect=(0, 0, 1 - 3.0 / width, 1))
     figure.savefig(png_path, dpi=110)
     return 0
 

@@ -427,17 +427,24 @@ bool python_has_matplotlib() {
   return std::system("/usr/bin/python3 -c 'import matplotlib' > /dev/null 2>&1") == 0;
 }
 
-TEST(CompareEndToEnd, TinyTankWritesEveryFileWithConsistentNumbers) {
-  TempFolder folder;
+/// Options of a compare of the tiny tank, written into `folder` (out: folder/out, one thread,
+/// quiet).
+CompareOptions tiny_tank_options(const TempFolder& folder, double end_time) {
   const fs::path scene_file = folder.path() / "tank.json";
-  std::ofstream(scene_file) << tiny_tank_scene(0.02);
+  std::ofstream(scene_file) << tiny_tank_scene(end_time);
   CompareOptions options;
   options.scene_path = scene_file.string();
   options.out_dir = (folder.path() / "out").string();
-  options.dts = {0.005, 0.01};
-  options.cfls = {0.2, 0.4};
   options.threads = 1;
   options.quiet = true;
+  return options;
+}
+
+TEST(CompareEndToEnd, TinyTankWritesEveryFileWithConsistentNumbers) {
+  TempFolder folder;
+  CompareOptions options = tiny_tank_options(folder, 0.02);
+  options.dts = {0.005, 0.01};
+  options.cfls = {0.2, 0.4};
   options.budget = 60;
   std::vector<CompareResult> results;
   ASSERT_EQ(run_compare(options, &results), 0);
@@ -540,7 +547,8 @@ ResolutionLevel level(const std::string& tag, double across, double spacing) {
   l.inputs = dam_break_inputs();
   l.inputs.spacing = spacing;
   l.inputs.support_radius = 2 * spacing;
-  l.inputs.wcsph_cfl_dt = 0.4 * l.inputs.support_radius / (l.inputs.sound_speed + l.inputs.max_speed);
+  l.inputs.wcsph_cfl_dt =
+      0.4 * l.inputs.support_radius / (l.inputs.sound_speed + l.inputs.max_speed);
   return l;
 }
 
@@ -648,7 +656,8 @@ TEST(CompareSolvers, VariantsMapToARegistrySolverAndOverrides) {
       }
     }
   }
-  for (const std::string& name : solver_names()) EXPECT_EQ(solver_variant(name).registry_name, name);
+  for (const std::string& name : solver_names())
+    EXPECT_EQ(solver_variant(name).registry_name, name);
 }
 
 TEST(CompareSolvers, AnIpVariantHasItsOwnRunsAndThePlainIpIsTheReference) {
@@ -738,17 +747,17 @@ CompareTable runs_table(
   std::vector<CompareResult> results;
   int k = 0;
   for (const auto& [solver, status, wall, error] : runs)
-    results.push_back(result(solver + "_" + std::to_string(k++), solver, status, wall, error,
-                             false, 0.001));
+    results.push_back(
+        result(solver + "_" + std::to_string(k++), solver, status, wall, error, false, 0.001));
   return make_compare_table(results, 0.01);
 }
 
 TEST(CompareReport, ParetoFrontPerSolverOverAllItsRuns) {
   const CompareTable table = runs_table({{"ip", "ok", 1.0, 0.5},
                                          {"ip", "ok", 2.0, 0.3},
-                                         {"ip", "ok", 3.0, 0.4},   // beaten by the 2 s run
+                                         {"ip", "ok", 3.0, 0.4},  // beaten by the 2 s run
                                          {"ip", "ok", 4.0, 0.1},
-                                         {"ip", "ok", 4.0, 0.2},   // as slow, worse
+                                         {"ip", "ok", 4.0, 0.2},       // as slow, worse
                                          {"ip", "failed", 0.1, 0.01},  // not a result
                                          {"wcsph", "ok", 0.5, 0.9},    // alone on its front
                                          {"wcsph", "degraded", 0.7, 0.8},
@@ -769,7 +778,7 @@ TEST(CompareReport, HeadlineNamesTheFastestSolverWithinTheTarget) {
   EXPECT_NE(h.find("**wcsph** is the fastest"), std::string::npos) << h;
   EXPECT_NE(h.find("`wcsph_2`"), std::string::npos) << h;
   EXPECT_NE(h.find("2× faster than ip"), std::string::npos) << h;  // 2 s against 1 s
-  EXPECT_NE(h.find("`ip_1`"), std::string::npos) << h;
+  EXPECT_NE(h.find("ip, whose fastest run within it is `ip_1` in 2 s"), std::string::npos) << h;
   EXPECT_NE(h.find("ip-lbfgs's lowest is 0.5"), std::string::npos) << h;
   EXPECT_NE(h.find("(--error-target)"), std::string::npos) << h;
 
@@ -790,7 +799,7 @@ TEST(CompareReport, HeadlineNamesTheFastestSolverWithinTheTarget) {
   // One solver: its fastest run within the target; a degraded one says so.
   const CompareTable one = runs_table({{"ip", "degraded", 1.0, 0.1}, {"ip", "ok", 3.0, 0.1}});
   h = headline(one, {"front_rms_error", 0.15, "the scene's validation.error_target"});
-  EXPECT_NE(h.find("the fastest ip run is `ip_0`"), std::string::npos) << h;
+  EXPECT_NE(h.find("the fastest ip run within it is `ip_0`"), std::string::npos) << h;
   EXPECT_NE(h.find("degraded"), std::string::npos) << h;
 }
 
@@ -873,18 +882,12 @@ TEST(CompareProgress, PlainLinesWhenNotATerminal) {
 
 TEST(CompareEndToEnd, ResolutionSweepHasRowsForEverySolverAtEveryResolution) {
   TempFolder folder;
-  const fs::path scene_file = folder.path() / "tank.json";
-  std::ofstream(scene_file) << tiny_tank_scene(0.02);
-  CompareOptions options;
-  options.scene_path = scene_file.string();
-  options.out_dir = (folder.path() / "out").string();
+  CompareOptions options = tiny_tank_options(folder, 0.02);
   options.resolutions = {5, 10};
   options.dts = {0.01};
   options.tolerances = {1e-3};
   options.cfls = {0.4};
   options.error_target = 0.5;
-  options.threads = 1;
-  options.quiet = true;
   options.plot = python_has_matplotlib();
   std::vector<CompareResult> results;
   ASSERT_EQ(run_compare(options, &results), 0);
