@@ -1,10 +1,11 @@
 #pragma once
-// `ipsph compare`: a work-precision sweep. Each solver is run over its own accuracy knob on one
-// scene — the IP solver over the time step h and the Newton density tolerance ε_ρ, WCSPH over
-// its CFL factor at two stiffnesses — and every run's error is set against its wall time
-// (docs/results.md, docs/design.md §6). The definitions of the sweep, the columns and the
-// reference error are in docs/results.md ("How the comparison is made"). This header is the
-// command: running the sweep and measuring each run against the reference run.
+// `ipsph compare`: a work-precision sweep. Each solver (or variant, app/compare_solvers.hpp) is
+// run over its own accuracy knob on one scene, at one or more resolutions — the IP solver over
+// the time step h and the Newton density tolerance ε_ρ, WCSPH over its CFL factor at two
+// stiffnesses — and every run's error is set against its wall time (docs/results.md,
+// docs/design.md §6). The definitions of the sweep, the columns, the reference error and the
+// headline are in docs/results.md ("How the comparison is made"). This header is the command:
+// running the sweep and measuring each run against its resolution's reference run.
 
 #include <filesystem>
 #include <string>
@@ -33,8 +34,10 @@ ReferenceError reference_error(const std::vector<ParticleFrame>& run,
 /// IPSPH_SOURCE_DIR); returns an empty string on success, else what went wrong.
 std::string plot_compare(const std::filesystem::path& csv, const std::filesystem::path& png);
 
-/// The whole command: plans, runs each run into DIR/runs/<name>/, measures the reference
-/// errors, writes DIR/compare.csv, DIR/compare.md and DIR/compare.png. Returns the exit
+/// The whole command: plans every resolution, checks every run's scene (a variant's setting the
+/// scene format rejects is bad input), runs each run into DIR/runs/<name>/, measures the
+/// reference errors per resolution, writes DIR/compare.csv, DIR/compare.md and
+/// DIR/compare.png. Returns the exit
 /// status: 0 when the sweep completed (runs that failed or went over budget are results, and
 /// a failed plot is a warning), 2 on bad input (thrown as SceneError / invalid_argument
 /// before any run). `results_out`, if given, receives the results.
