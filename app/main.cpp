@@ -1,4 +1,5 @@
-// ipsph: the command-line tool. Subcommands: run (one scene, one solver), compare (sweep).
+// ipsph: the command-line tool. Subcommands: run (one scene, one solver), compare (sweep),
+// stress (the stability suite).
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -6,6 +7,7 @@
 
 #include "app/compare.hpp"
 #include "app/run.hpp"
+#include "app/stress.hpp"
 #include "scenes/scene_parser.hpp"
 
 namespace {
@@ -22,6 +24,10 @@ int run_command(const ipsph::RunOptions& options) {
     if (!s.value("message", std::string()).empty())
       std::printf("message: %s\n", s["message"].get<std::string>().c_str());
     std::printf("results: %s\n", (std::filesystem::path(options.out_dir) / "summary.json").c_str());
+  } else if (outcome.exit_code != ipsph::exit_ok) {
+    // Quiet or not, a run that did not finish says why on the terminal.
+    std::fprintf(stderr, "%s: %s\n", s.value("status", "").c_str(),
+                 s.value("message", std::string()).c_str());
   }
   return outcome.exit_code;
 }
@@ -47,6 +53,15 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds");
   run_cmd->add_flag("--no-frames", [&](int64_t) { run.write_frames = false; }, "Do not write ParaView frames");
   run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
+  run_cmd->add_option("--checkpoint-every", run.checkpoint_every,
+                      "Write OUT/checkpoint.cbor every this many simulated seconds (0: never)");
+  std::string resume_dir;
+  run_cmd->add_option("--resume", resume_dir,
+                      "Continue the run in this folder from its checkpoint (the scene argument is "
+                      "then ignored: scene, solver and options are the checkpoint's)");
+  run_cmd->add_flag("--track-energy", run.track_energy,
+                    "Add kinetic_energy and total_energy columns to steps.csv");
+  run_cmd->get_option("scene")->required(false);
 
   ipsph::CompareOptions compare;
   CLI::App* compare_cmd = app.add_subcommand(
@@ -78,13 +93,30 @@ int main(int argc, char** argv) {
   compare_cmd->add_flag("--no-plot", [&](int64_t) { compare.plot = false; }, "Do not write compare.png");
   compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
 
+  ipsph::StressOptions stress;
+  CLI::App* stress_cmd = app.add_subcommand(
+      "stress",
+      "Stability suite: every solver over bulk modulus x step and on the extreme scenes of "
+      "scenes/extreme/; writes stability.csv, stability.md, stability.png (docs/stability.md)");
+  stress_cmd->add_option("--out", stress.out_dir, "Output folder")->required();
+  stress_cmd->add_flag("--quick", stress.quick, "The small version (under 2 minutes)");
+  stress_cmd->add_option("--threads", stress.threads, "OpenMP threads of each run (default: all cores)");
+  stress_cmd->add_flag("--quiet", stress.quiet, "No progress on stderr");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : ipsph::exit_bad_input;
   }
   try {
+    if (*run_cmd && !resume_dir.empty()) {
+      run.resume = true;
+      run.out_dir = resume_dir;
+    } else if (*run_cmd && run.scene_path.empty()) {
+      throw std::invalid_argument("run: a scene file is required (or --resume OUT)");
+    }
     if (*run_cmd) return run_command(run);
+    if (*stress_cmd) return ipsph::run_stress(stress);
     if (*compare_cmd) return ipsph::run_compare(compare);
   } catch (const ipsph::SceneError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

@@ -106,6 +106,14 @@ void StepsCsv::add_row(const std::vector<double>& values) {
   ++rows_;
 }
 
+void StepsCsv::restore(const std::string& text, int rows) {
+  const std::string header = text_.substr(0, text_.find('\n') + 1);
+  if (text.compare(0, header.size(), header) != 0)
+    throw std::invalid_argument("StepsCsv: the restored rows have other columns");
+  text_ = text;
+  rows_ = rows;
+}
+
 void StepsCsv::flush() const { write_file_atomic(path(), text_); }
 
 }  // namespace ipsph

@@ -39,6 +39,11 @@ class StepsCsv {
   /// Rewrites steps.csv with the header and every row so far.
   void flush() const;
 
+  /// The header and rows as flush() writes them, and their restoration (a checkpoint holds
+  /// them; restore throws std::invalid_argument unless `text` starts with this header).
+  const std::string& text() const { return text_; }
+  void restore(const std::string& text, int rows);
+
   const std::vector<std::string>& columns() const { return columns_; }
   int row_count() const { return rows_; }
   std::filesystem::path path() const { return folder_ / "steps.csv"; }

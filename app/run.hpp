@@ -19,22 +19,38 @@ struct RunOptions {
   bool quiet = false;
   bool write_frames = true;
   double wall_time_budget = 0;         // s; > 0 stops the run as "over budget"
+  /// Simulated seconds between restart files (OUT/checkpoint.cbor); 0: none.
+  double checkpoint_every = 0;
+  /// Continue the run of out_dir from its checkpoint (the scene, solver and options are the
+  /// checkpoint's; only quiet, threads and on_step are taken from here).
+  bool resume = false;
+  /// Adds the columns kinetic_energy and total_energy (kinetic + gravity + the bulk energy
+  /// V0 kappa/2 min(J - 1, 0)^2 of every particle) to steps.csv (for `ipsph stress`).
+  bool track_energy = false;
   /// Called after every step with the simulated time and the end time (the progress bar of
   /// `ipsph compare`); may be empty.
   std::function<void(double t, double end_time)> on_step;
 };
 
 /// Exit status of a run (docs/design.md §5).
-enum ExitStatus { exit_ok = 0, exit_bad_input = 2, exit_failed = 3 };
+enum ExitStatus {
+  exit_ok = 0,
+  exit_bad_input = 2,
+  exit_failed = 3,
+  exit_interrupted = 128  // plus the signal: 130 for SIGINT, 143 for SIGTERM
+};
 
 struct RunOutcome {
   int exit_code = exit_ok;
   nlohmann::json summary;
 };
 
-/// Runs the scene; writes summary.json, steps.csv and frames into options.out_dir. Bad input
-/// throws SceneError / std::invalid_argument before anything runs; a failing simulation still
-/// writes its summary and returns exit_failed.
+/// Runs the scene; writes summary.json, steps.csv and frames into options.out_dir, after
+/// removing what an earlier run wrote there (clear_run_outputs; not when resuming). Bad input
+/// throws SceneError / std::invalid_argument before anything runs or is removed. Once the
+/// run has started it always writes its summary: a failing simulation or a failed write
+/// returns exit_failed, SIGINT / SIGTERM return exit_interrupted + the signal with status
+/// "interrupted".
 RunOutcome run_scene(const RunOptions& options);
 
 /// Name of the BLAS library this process loaded (read from /proc/self/maps).

@@ -2,6 +2,7 @@
 // The validation figures of a scene (summary.json "metrics"), chosen by scene.validation.type:
 // martin_moyce (dam break), elliptical_drop, hydrostatic. Definitions: docs/scenes.md.
 
+#include <array>
 #include <cmath>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -50,12 +51,12 @@ class SceneMetrics {
     const Points<Dim>& x = world.fluid.position;
     if (!x.allFinite()) return;
     if (dam_) {
-      dam_->record(t, dam_break_front<Dim>(x, support_radius_, spacing_, tank_.min[0]),
-                   dam_break_height<Dim>(x, support_radius_, spacing_, tank_.min[0], tank_.min[1]));
+      replay({t, dam_break_front<Dim>(x, support_radius_, spacing_, tank_.min[0]),
+              dam_break_height<Dim>(x, support_radius_, spacing_, tank_.min[0], tank_.min[1])});
     }
     if (drop_) {
       const auto axes = semi_axes_from_moments<Dim>(x);
-      drop_->record(t, axes.first, axes.second);
+      replay({t, axes.first, axes.second});
     }
     if (type_ == "hydrostatic") {
       double extent = tank_.max[0] - tank_.min[0];
@@ -74,6 +75,20 @@ class SceneMetrics {
       density_pressure_error_ = hydrostatic_pressure_rms_error<Dim>(
           x, from_density, world.rest_density, gravity_, height_, tank_.min[1]);
     }
+  }
+
+  /// The history the figures are made of, for a checkpoint; load_state on metrics built for
+  /// the same scene restores it exactly.
+  nlohmann::json save_state() const {
+    return {{"records", records_},
+            {"hydrostatic", {height_, pressure_error_, residual_speed_, density_pressure_error_}}};
+  }
+  void load_state(const nlohmann::json& state) {
+    for (const std::array<double, 3>& r : state.at("records").get<std::vector<std::array<double, 3>>>())
+      replay(r);
+    const std::vector<double> h = state.at("hydrostatic").get<std::vector<double>>();
+    height_ = h.at(0), pressure_error_ = h.at(1), residual_speed_ = h.at(2);
+    density_pressure_error_ = h.at(3);
   }
 
   /// The metrics object of summary.json (the last recorded frame is the end state).
@@ -104,6 +119,14 @@ class SceneMetrics {
   }
 
  private:
+  /// One recorded frame (t and the two measured values) into the metric, and the history.
+  void replay(const std::array<double, 3>& r) {
+    records_.push_back(r);
+    if (dam_) dam_->record(r[0], r[1], r[2]);
+    if (drop_) drop_->record(r[0], r[1], r[2]);
+  }
+
+  std::vector<std::array<double, 3>> records_;
   std::string type_;
   double spacing_ = 0, support_radius_ = 0, gravity_ = 0;
   bool has_tank_ = false;

@@ -46,7 +46,9 @@ bool inside_obstacle(const Scene& scene, const Vec<Dim>& p) {
 template <int Dim>
 void sample_block(const Scene& scene, const FluidBlock& block, std::vector<Vec<Dim>>& x,
                   std::vector<Vec<Dim>>& v) {
-  const double s = scene.particle_spacing;
+  // A finer block spacing than the scene's starts the block compressed (the mass is the
+  // scene's): rho / rho0 = (s / s_block)^d.
+  const double s = block.spacing > 0 ? block.spacing : scene.particle_spacing;
   std::vector<Vec<Dim>> points;
   Vec<Dim> center;
   if (block.shape == "sphere") {

@@ -19,6 +19,7 @@ struct FluidBlock {
   std::vector<double> center;    // sphere
   double radius = 0;             // sphere
   std::vector<double> velocity;  // initial velocity (default 0)
+  double spacing = 0;            // lattice spacing of this block (0: the scene's); mass is the scene's
   // Optional Dim*Dim row-major L: v = velocity + L (x - center).
   std::vector<double> velocity_gradient;
 };

@@ -98,17 +98,19 @@ class SceneParser {
     const ObjectReader reader(value, path, file_);
     FluidBlock block;
     reader.choice("shape", block.shape, {"box", "sphere"});
+    reader.number("spacing", block.spacing, Bound::positive);
+    const double spacing = block.spacing > 0 ? block.spacing : spacing_;
     if (block.shape == "box") {
-      reader.only_keys({"shape", "min", "max", "velocity", "velocity_gradient"});
+      reader.only_keys({"shape", "min", "max", "velocity", "velocity_gradient", "spacing"});
       reader.vector("min", block.min, dimension_, Presence::required);
       reader.vector("max", block.max, dimension_, Presence::required);
       check_increasing(reader, block.min, block.max);
       // Mirrors sample_box (sph/sampling.hpp): floor(extent / s) lattice points per axis.
       for (std::size_t d = 0; d < dimension_; ++d) {
         const double extent = block.max[d] - block.min[d];
-        if (std::floor(extent / spacing_ + 1e-9) < 1)
+        if (std::floor(extent / spacing + 1e-9) < 1)
           throw SceneError(file_, path,
-                           "a block at least one particle spacing (" + format_number(spacing_) +
+                           "a block at least one particle spacing (" + format_number(spacing) +
                                ") wide in every axis",
                            "empty fluid: its extent in " +
                                std::string(axis_name(static_cast<int>(d))) + " is " +
@@ -119,18 +121,18 @@ class SceneParser {
       for (std::size_t d = 0; d < dimension_; ++d)
         block.center[d] = 0.5 * (block.min[d] + block.max[d]);
     } else {
-      reader.only_keys({"shape", "center", "radius", "velocity", "velocity_gradient"});
+      reader.only_keys({"shape", "center", "radius", "velocity", "velocity_gradient", "spacing"});
       reader.vector("center", block.center, dimension_, Presence::required);
       reader.number("radius", block.radius, Bound::positive, Presence::required);
       // Mirrors sample_ball: the lattice centre + (k + 1/2) s has no point nearer to the centre
       // than (s / 2) sqrt(dimension).
-      const double smallest = 0.5 * spacing_ * std::sqrt(static_cast<double>(dimension_));
+      const double smallest = 0.5 * spacing * std::sqrt(static_cast<double>(dimension_));
       if (block.radius < smallest)
         reader.fail("radius",
                     "a radius of at least " + format_number(smallest) +
                         " (half a particle spacing times sqrt(dimension))",
                     "empty fluid: radius " + format_number(block.radius) +
-                        " holds no particle at spacing " + format_number(spacing_));
+                        " holds no particle at spacing " + format_number(spacing));
     }
     reader.vector("velocity", block.velocity, dimension_);
     reader.vector("velocity_gradient", block.velocity_gradient, dimension_ * dimension_);

@@ -16,6 +16,7 @@ namespace ipsph {
 struct StepResult {
   bool finite = true;
   bool failed = false;            // the solver gave up (the message says why)
+  bool cap_hit = false;           // the step ended at the iteration cap (a degraded step)
   std::string message;
   double max_density_error = 0;   // compression rho/rho0 - 1 clamped at 0
   double mean_density_error = 0;
@@ -35,6 +36,11 @@ class Solver {
   /// Density and pressure of the current state, for frames and metrics.
   virtual void fields(std::vector<double>& density, std::vector<double>& pressure) = 0;
   virtual std::vector<std::string> extra_columns() const { return {}; }
+  /// What the solver carries from one step to the next beyond the world's particles (for a
+  /// checkpoint): load_state on a solver built for the same scene, then the world restored,
+  /// must continue bit for bit as the saved solver would.
+  virtual void save_state(nlohmann::json& /*state*/) const {}
+  virtual void load_state(const nlohmann::json& /*state*/) {}
   /// Solver-specific figures added to summary.json.
   virtual void add_summary(nlohmann::json& /*summary*/) const {}
 };

@@ -50,3 +50,26 @@ INSTANTIATE_TEST_SUITE_P(BothSolvers, RunReorder, ::testing::Values("ip", "wcsph
 
 }  // namespace
 }  // namespace ipsph
+
+namespace ipsph {
+namespace {
+
+// blocks[i].spacing: a finer lattice than the scene's with the scene's particle mass starts
+// the block compressed, rho / rho0 = (s / s_block)^d (1.2 here in 2D, up to the SPH sum).
+TEST(RunBlocks, AFinerBlockSpacingStartsTheBlockCompressed) {
+  testing_support::TempFolder folder;
+  RunOptions options;
+  options.scene_path = "scenes/extreme/compressed_release.json";
+  options.solver = "wcsph";
+  options.out_dir = (folder.path() / "out").string();
+  options.end_time = 1e-5;
+  options.threads = 1;
+  options.quiet = true;
+  const RunOutcome outcome = run_scene(options);
+  ASSERT_EQ(outcome.exit_code, exit_ok) << outcome.summary["message"];
+  // WCSPH's max compression is that of the state each step starts from: here the initial one.
+  EXPECT_NEAR(outcome.summary["max_density_error"].get<double>(), 0.2, 0.03);
+}
+
+}  // namespace
+}  // namespace ipsph

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "energy/viscosity_energy.hpp"
@@ -107,6 +108,10 @@ class IpSolver : public Solver<Dim> {
       r.failed = true;
       r.finite = fluid.position.allFinite();
       r.message = std::string("Newton solve failed at t = ") + std::to_string(t) + ": " + e.what();
+      // The step's row still gets written: unknown figures as NaN.
+      const double unknown = std::numeric_limits<double>::quiet_NaN();
+      r.max_density_error = r.mean_density_error = r.max_speed = unknown;
+      r.extra.assign(extra_columns().size(), unknown);
       return r;
     }
     stats_.add(report);
@@ -136,6 +141,19 @@ class IpSolver : public Solver<Dim> {
   }
 
   void add_summary(nlohmann::json& summary) const override;
+
+  void save_state(nlohmann::json& state) const override {
+    state["characteristic_speed"] = characteristic_speed_;
+    state["pressure"] = pressure_;
+    state["multiplier_pressure"] = multiplier_pressure_;
+    state["stats"] = stats_.to_json();
+  }
+  void load_state(const nlohmann::json& state) override {
+    characteristic_speed_ = state.at("characteristic_speed").get<double>();
+    pressure_ = state.at("pressure").get<std::vector<double>>();
+    multiplier_pressure_ = state.at("multiplier_pressure").get<bool>();
+    stats_.from_json(state.at("stats"));
+  }
 
  private:
   /// v^n after the split implicit viscosity solve (v^n itself without viscosity).
@@ -205,6 +223,7 @@ class IpSolver : public Solver<Dim> {
     r.finite = r.finite && fluid.position.allFinite() && fluid.velocity.allFinite();
     r.max_speed = r.finite ? fluid.velocity.colwise().norm().maxCoeff() : 0.0;
     r.penetrations = count_penetrations(world_, fluid.position, t + dt);
+    r.cap_hit = report.hit_cap;
     r.extra = {static_cast<double>(report.iterations), report.final_step_norm / dt,
                static_cast<double>(report.backtracks), report.hit_cap ? 1.0 : 0.0,
                r.max_speed * dt / world_.support_radius()};

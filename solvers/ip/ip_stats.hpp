@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "optim/projected_newton.hpp"
 
@@ -37,6 +38,31 @@ struct IpStats {
     solve_s += report.linear.solve_s;
     analyses += report.linear.analyses;
     analysis_s += report.linear.analysis_s;
+  }
+
+  /// Every counter, for a checkpoint (from_json restores them exactly).
+  nlohmann::json to_json() const {
+    return {{"steps", steps}, {"iterations_total", iterations_total}, {"iterations_max", iterations_max},
+            {"backtracks", backtracks}, {"line_search_failures", line_search_failures},
+            {"cap_hits", cap_hits}, {"analyses", analyses}, {"viscosity_iterations", viscosity_iterations},
+            {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
+            {"min_boundary_distance", std::isfinite(min_boundary_distance) ? nlohmann::json(min_boundary_distance)
+                                                                           : nlohmann::json(nullptr)}};
+  }
+  void from_json(const nlohmann::json& j) {
+    steps = j.at("steps");
+    iterations_total = j.at("iterations_total");
+    iterations_max = j.at("iterations_max");
+    backtracks = j.at("backtracks");
+    line_search_failures = j.at("line_search_failures");
+    cap_hits = j.at("cap_hits");
+    analyses = j.at("analyses");
+    viscosity_iterations = j.at("viscosity_iterations");
+    const std::vector<double> s = j.at("seconds");
+    viscosity_s = s.at(0), hessian_s = s.at(1), line_search_s = s.at(2);
+    factorization_s = s.at(3), solve_s = s.at(4), analysis_s = s.at(5);
+    const nlohmann::json& d = j.at("min_boundary_distance");
+    min_boundary_distance = d.is_null() ? std::numeric_limits<double>::infinity() : d.get<double>();
   }
 
   /// The run-level figures, as summary.json has them.

@@ -43,6 +43,14 @@ class TimeStepWcsph {
   /// Advances the world by dt at simulated time t (colliders at t + dt for penetration counts).
   WcsphStepStats step(double t, double dt);
 
+  /// What stable_dt and evaluate carry from the last step (for a checkpoint).
+  double last_max_acceleration() const { return max_acceleration_; }
+  double state_time() const { return time_; }
+  void restore(double time, double max_acceleration) {
+    time_ = time;
+    max_acceleration_ = max_acceleration;
+  }
+
   /// Density and pressure of the current state (recomputed).
   void evaluate(std::vector<double>& density, std::vector<double>& pressure);
 

@@ -25,12 +25,12 @@ class WcsphSolver : public Solver<Dim> {
     r.extra = {dt > 0 ? s.max_speed * dt / world_.support_radius() : 0.0};
     if (!s.finite) {
       r.failed = true;
-      r.message = "non-finite particle state";
+      r.message = "non-finite particle state at t = " + std::to_string(t + dt) + " s";
     } else if (s.max_density_error > settings_.max_density_error) {
       r.failed = true;
       r.message = "density error " + std::to_string(s.max_density_error) +
                   " exceeds solvers.wcsph.max_density_error = " +
-                  std::to_string(settings_.max_density_error);
+                  std::to_string(settings_.max_density_error) + " at t = " + std::to_string(t) + " s";
     }
     return r;
   }
@@ -39,6 +39,13 @@ class WcsphSolver : public Solver<Dim> {
     stepper_.evaluate(density, pressure);
   }
   std::vector<std::string> extra_columns() const override { return {"cfl"}; }
+  void save_state(nlohmann::json& state) const override {
+    state["time"] = stepper_.state_time();
+    state["max_acceleration"] = stepper_.last_max_acceleration();
+  }
+  void load_state(const nlohmann::json& state) override {
+    stepper_.restore(state.at("time").get<double>(), state.at("max_acceleration").get<double>());
+  }
   void add_summary(nlohmann::json& summary) const override {
     summary["wcsph"] = {{"sound_speed", stepper_.sound_speed()},
                         {"tait_stiffness", stepper_.tait_stiffness()},
