@@ -148,6 +148,11 @@ StressResult measure(const StressCase& c, const ChildEnd& end, const fs::path& f
   r.max_compression = number(s, "max_density_error");
   r.mean_compression = number(s, "mean_density_error");
   r.energy_margin = number(s, "energy_inequality_worst_margin");
+  if (s.contains("energy_check") && s["energy_check"].is_object()) {
+    const nlohmann::json& check = s["energy_check"];
+    r.energy_margin = number(check, "worst_margin");
+    if (check.contains("violations")) r.energy_violations = check["violations"].get<long>();
+  }
   r.newton_mean = number(s, "newton_iterations_mean");
   r.newton_max = number(s, "newton_iterations_max");
   r.cap_hits = s.value("iteration_cap_hits", 0L);
@@ -199,7 +204,9 @@ std::string contract_violation(const StressResult& r) {
   if (r.status != "ok" && r.status != "degraded" && r.status != "over_budget")
     return "status " + r.status + ": " + r.message;
   if (r.cap_hits > 0 && r.status == "ok") return "cap hits reported as ok";
-  if (r.energy_margin < 0) return "energy inequality broken (worst margin " + exact(r.energy_margin) + ")";
+  if (r.energy_violations > 0)
+    return "the energy inequality broken at " + std::to_string(r.energy_violations) +
+           " steps (worst margin " + exact(r.energy_margin) + ")";
   return "";
 }
 

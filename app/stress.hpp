@@ -48,6 +48,7 @@ struct StressResult {
   double energy_increase = 0;      // largest E_k - E_{k-1} over the rows of steps.csv, J
   double energy_increase_rel = 0;  // / max(largest kinetic energy, E range)
   double energy_margin = 0;        // the IP energy inequality's worst margin (NaN if absent)
+  long energy_violations = -1;     // steps breaking it, as the solver counts them (-1: absent)
   double newton_mean = 0, newton_max = 0;
   long cap_hits = 0, steps = 0;
   double simulated_time = 0, end_time = 0, wall_time = 0;
@@ -59,8 +60,8 @@ std::vector<StressCase> plan_stress(const StressOptions& options);
 
 /// What the contract of docs/stability.md says of a result ("" when it holds). Every solver:
 /// no crash, no hang, a summary. The IP solver also: finite, no penetration, status ok,
-/// degraded or over_budget, a cap hit never reported as "ok", the energy inequality (when the
-/// solver reports it) holding at every step.
+/// degraded or over_budget, a cap hit never reported as "ok", and no step breaking the energy
+/// inequality (summary energy_check.violations, when the solver reports it).
 std::string contract_violation(const StressResult& result);
 
 /// The whole command. Returns 0 when every case keeps the contract, 3 otherwise (the files

@@ -104,7 +104,7 @@ std::string quoted(std::string text) {
 std::string stability_csv(const std::vector<StressResult>& results) {
   std::string text =
       "solver,case,group,bulk_modulus,step,status,outcome,exit_code,finite,penetrations,"
-      "max_compression,mean_compression,energy_increase,energy_increase_rel,energy_margin,"
+      "max_compression,mean_compression,energy_increase,energy_increase_rel,energy_margin,energy_violations,"
       "newton_mean,newton_max,cap_hits,steps,simulated_time,end_time,wall_time_s,violation,message\n";
   for (const StressResult& r : results) {
     const StressCase& c = r.c;
@@ -112,7 +112,8 @@ std::string stability_csv(const std::vector<StressResult>& results) {
             "," + r.status + "," + stress_outcome(r) + "," + std::to_string(r.exit_code) + "," +
             (r.finite ? "true" : "false") + "," + std::to_string(r.penetrations) + "," +
             g4(r.max_compression) + "," + g4(r.mean_compression) + "," + g4(r.energy_increase) +
-            "," + g4(r.energy_increase_rel) + "," + g4(r.energy_margin) + "," + g4(r.newton_mean) +
+            "," + g4(r.energy_increase_rel) + "," + g4(r.energy_margin) + "," +
+            std::to_string(r.energy_violations) + "," + g4(r.newton_mean) +
             "," + g4(r.newton_max) + "," + std::to_string(r.cap_hits) + "," +
             std::to_string(r.steps) + "," + g4(r.simulated_time) + "," + g4(r.end_time) + "," +
             g4(r.wall_time) + "," + quoted(r.violation) + "," + quoted(r.message) + "\n";

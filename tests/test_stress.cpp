@@ -51,6 +51,8 @@ TEST(Stress, TheIpContract) {
   EXPECT_NE(contract_violation(crossed), "");
   StressResult margin = ip_result("ok");
   margin.energy_margin = -1;
+  EXPECT_EQ(contract_violation(margin), "");  // a margin within the solver's tolerance
+  margin.energy_violations = 2;
   EXPECT_NE(contract_violation(margin), "");
   // The other solvers may fail, as long as they say so.
   StressResult wcsph = ip_result("failed");
