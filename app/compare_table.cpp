@@ -20,7 +20,10 @@ const double nan_value = std::numeric_limits<double>::quiet_NaN();
 }  // namespace
 
 std::string run_status(const nlohmann::json& summary) {
-  return summary.value("status", std::string("failed"));
+  const std::string status = summary.value("status", std::string("failed"));
+  // A run whose steps hit the iteration cap finished: the sweep measures it as before the
+  // "degraded" status existed (its cap hits are in the iteration_cap_hits column).
+  return status == "degraded" ? "ok" : status;
 }
 
 std::string status_for_people(const std::string& status) {

@@ -27,8 +27,8 @@ struct CompareResult {
   ReferenceError reference;
 };
 
-/// The status of a run from its summary: "ok", "over_budget" or "failed" (also when the
-/// summary has none).
+/// The status of a run from its summary: "ok" (also for "degraded"), "over_budget" or
+/// "failed" (also when the summary has none).
 std::string run_status(const nlohmann::json& summary);
 
 /// A status as people read it: "over budget" for "over_budget".

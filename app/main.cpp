@@ -32,6 +32,42 @@ int run_command(const ipsph::RunOptions& options) {
   return outcome.exit_code;
 }
 
+/// `ipsph run`'s restart options: --checkpoint-every, --resume (the scene is then optional),
+/// and --track-energy (the stress suite's energy columns).
+void add_restart_options(CLI::App& run_cmd, ipsph::RunOptions& run, std::string& resume_dir) {
+  run_cmd.add_option("--checkpoint-every", run.checkpoint_every,
+                     "Write OUT/checkpoint.cbor every this many simulated seconds (0: never)");
+  run_cmd.add_option("--resume", resume_dir,
+                     "Continue the run in this folder from its checkpoint (the scene argument is "
+                     "then ignored: scene, solver and options are the checkpoint's)");
+  run_cmd.add_flag("--track-energy", run.track_energy,
+                   "Add kinetic_energy and total_energy columns to steps.csv");
+  run_cmd.get_option("scene")->required(false);
+}
+
+/// The run options with --resume applied; a run needs a scene or a folder to resume.
+ipsph::RunOptions with_resume(ipsph::RunOptions run, const std::string& resume_dir) {
+  if (!resume_dir.empty()) {
+    run.resume = true;
+    run.out_dir = resume_dir;
+  } else if (run.scene_path.empty()) {
+    throw std::invalid_argument("run: a scene file is required (or --resume OUT)");
+  }
+  return run;
+}
+
+CLI::App* add_stress_command(CLI::App& app, ipsph::StressOptions& stress) {
+  CLI::App* stress_cmd = app.add_subcommand(
+      "stress",
+      "Stability suite: every solver over bulk modulus x step and on the extreme scenes of "
+      "scenes/extreme/; writes stability.csv, stability.md, stability.png (docs/stability.md)");
+  stress_cmd->add_option("--out", stress.out_dir, "Output folder")->required();
+  stress_cmd->add_flag("--quick", stress.quick, "The small version (under 2 minutes)");
+  stress_cmd->add_option("--threads", stress.threads, "OpenMP threads of each run (default: all cores)");
+  stress_cmd->add_flag("--quiet", stress.quiet, "No progress on stderr");
+  return stress_cmd;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -53,15 +89,8 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds");
   run_cmd->add_flag("--no-frames", [&](int64_t) { run.write_frames = false; }, "Do not write ParaView frames");
   run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
-  run_cmd->add_option("--checkpoint-every", run.checkpoint_every,
-                      "Write OUT/checkpoint.cbor every this many simulated seconds (0: never)");
   std::string resume_dir;
-  run_cmd->add_option("--resume", resume_dir,
-                      "Continue the run in this folder from its checkpoint (the scene argument is "
-                      "then ignored: scene, solver and options are the checkpoint's)");
-  run_cmd->add_flag("--track-energy", run.track_energy,
-                    "Add kinetic_energy and total_energy columns to steps.csv");
-  run_cmd->get_option("scene")->required(false);
+  add_restart_options(*run_cmd, run, resume_dir);
 
   ipsph::CompareOptions compare;
   CLI::App* compare_cmd = app.add_subcommand(
@@ -94,14 +123,7 @@ int main(int argc, char** argv) {
   compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
 
   ipsph::StressOptions stress;
-  CLI::App* stress_cmd = app.add_subcommand(
-      "stress",
-      "Stability suite: every solver over bulk modulus x step and on the extreme scenes of "
-      "scenes/extreme/; writes stability.csv, stability.md, stability.png (docs/stability.md)");
-  stress_cmd->add_option("--out", stress.out_dir, "Output folder")->required();
-  stress_cmd->add_flag("--quick", stress.quick, "The small version (under 2 minutes)");
-  stress_cmd->add_option("--threads", stress.threads, "OpenMP threads of each run (default: all cores)");
-  stress_cmd->add_flag("--quiet", stress.quiet, "No progress on stderr");
+  CLI::App* stress_cmd = add_stress_command(app, stress);
 
   try {
     app.parse(argc, argv);
@@ -109,13 +131,7 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : ipsph::exit_bad_input;
   }
   try {
-    if (*run_cmd && !resume_dir.empty()) {
-      run.resume = true;
-      run.out_dir = resume_dir;
-    } else if (*run_cmd && run.scene_path.empty()) {
-      throw std::invalid_argument("run: a scene file is required (or --resume OUT)");
-    }
-    if (*run_cmd) return run_command(run);
+    if (*run_cmd) return run_command(with_resume(run, resume_dir));
     if (*stress_cmd) return ipsph::run_stress(stress);
     if (*compare_cmd) return ipsph::run_compare(compare);
   } catch (const ipsph::SceneError& e) {

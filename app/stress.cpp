@@ -57,7 +57,7 @@ void plan_matrix(const StressOptions& options, const std::string& solver,
       c.scene = scene;
       c.bulk_modulus = kappa;
       c.step = h;
-      c.budget = options.quick ? 2.0 : 60.0;
+      c.budget = options.quick ? 2.0 : 30.0;
       c.arguments = {"--set", "fluid.bulk_modulus=" + exact(kappa),
                      "--set", std::string("particle_spacing=") + (options.quick ? "0.01143" : "0.005715"),
                      "--set", "output_interval=" + exact(std::max(base.output_interval, h)),

@@ -144,7 +144,9 @@ std::string solver_section(const std::string& solver, const std::vector<StressRe
   if (!grid.empty()) {
     text += "| κ (Pa) \\ h (s) |";
     for (const auto& [h, cell] : grid.begin()->second) text += " " + g4(h) + " |";
-    text += "\n|---|" + std::string(4 * grid.begin()->second.size(), '-') + "\n";
+    text += "\n|---|";
+    for (std::size_t k = 0; k < grid.begin()->second.size(); ++k) text += "---|";
+    text += "\n";
     for (const auto& [kappa, row] : grid) {
       text += "| " + g4(kappa) + " |";
       for (const auto& [h, r] : row)
