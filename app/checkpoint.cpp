@@ -30,8 +30,8 @@ nlohmann::json read_checkpoint(const fs::path& folder) {
                                         std::istreambuf_iterator<char>());
   nlohmann::json state = nlohmann::json::from_cbor(bytes, true, false);
   if (state.is_discarded() || !state.is_object() || state.value("format", "") != format_tag)
-    throw std::invalid_argument("cannot resume: '" + path.string() + "' is not an ipsph checkpoint (" +
-                                format_tag + ")");
+    throw std::invalid_argument("cannot resume: '" + path.string() +
+                                "' is not an ipsph checkpoint (" + format_tag + ")");
   return state;
 }
 

@@ -5,8 +5,8 @@
 
 #include <algorithm>
 #include <chrono>
-#include <csignal>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -20,11 +20,11 @@
 #include "app/output.hpp"
 #include "app/run_support.hpp"
 #include "app/run_tally.hpp"
-#include "app/vtu.hpp"
 #include "app/scene_metrics.hpp"
-#include "solvers/solver.hpp"
+#include "app/vtu.hpp"
 #include "scenes/build_world.hpp"
 #include "scenes/scene_parser.hpp"
+#include "solvers/solver.hpp"
 
 namespace ipsph {
 
@@ -72,14 +72,16 @@ std::vector<std::string> steps_columns(const Solver<Dim>& solver, bool track_ene
 
 /// Kinetic and total energy (kinetic + gravity + bulk, see RunOptions::track_energy).
 template <int Dim>
-std::pair<double, double> fluid_energy(const World<Dim>& world, const std::vector<double>& density) {
+std::pair<double, double> fluid_energy(const World<Dim>& world,
+                                       const std::vector<double>& density) {
   const FluidParticles<Dim>& f = world.fluid;
   const double kinetic = 0.5 * f.mass * f.velocity.squaredNorm();
   double gravity = 0, bulk = 0;
   for (int i = 0; i < f.size(); ++i) {
     gravity -= f.mass * world.gravity.dot(f.position.col(i));
     const double e = i < static_cast<int>(density.size())
-                         ? std::min(world.rest_density / density[i] - 1.0, 0.0) : 0.0;
+                         ? std::min(world.rest_density / density[i] - 1.0, 0.0)
+                         : 0.0;
     bulk += 0.5 * f.rest_volume * world.bulk_modulus * e * e;
   }
   return {kinetic, kinetic + gravity + bulk};
@@ -140,8 +142,9 @@ class SceneRun {
   }
 
   RunOutcome run() {
+    // The signal flag is not reset: after Ctrl-C, the further runs of a sweep (ipsph compare)
+    // end as interrupted at once instead of starting over.
     InterruptGuard guard;
-    InterruptGuard::reset();
     nlohmann::json summary = summary_header();
     if (!resumed_from_) guarded("writing the first frame", [&] { write_frame(0.0); });
     if (tally_.status == "ok") step_loop();
@@ -294,9 +297,10 @@ class SceneRun {
     if (!r.finite) tally_.finite = false;
     if (r.failed || !r.finite) {
       // The time stays that of the last completed step.
-      tally_.stop("failed", r.message.empty() ? "non-finite particle state at t = " +
-                                                    std::to_string(t_next) + " s"
-                                              : r.message);
+      tally_.stop("failed",
+                  r.message.empty()
+                      ? "non-finite particle state at t = " + std::to_string(t_next) + " s"
+                      : r.message);
       return false;
     }
     t = t_next;
@@ -368,7 +372,8 @@ class SceneRun {
     state["steps_csv"] = csv_.text();
     state["steps_csv_rows"] = csv_.row_count();
     state["frames"] = nlohmann::json::array();
-    for (const FrameSeries::Frame& f : frames_.frames()) state["frames"].push_back({f.time, f.file});
+    for (const FrameSeries::Frame& f : frames_.frames())
+      state["frames"].push_back({f.time, f.file});
     state["tally"] = tally_.to_json();
     state["wall_time_s"] = wall();
     state["next_checkpoint"] = next_checkpoint_;
@@ -381,7 +386,8 @@ class SceneRun {
     if (y.status != "ok" || y.cap_hits == 0) return;
     y.stop("degraded", std::to_string(y.cap_hits) + " of " + std::to_string(y.steps) +
                            " steps ended at the solver's iteration cap; worst compression of "
-                           "those steps " + std::to_string(100 * y.worst_cap_compression) + " %");
+                           "those steps " +
+                           std::to_string(100 * y.worst_cap_compression) + " %");
   }
 
   /// The run's outcome, the tallies, the scene metrics and the solver's own figures.
@@ -406,8 +412,8 @@ class SceneRun {
       summary["dt_cut"] = {{"requested", y.dt_requested_max},
                            {"output_interval", scene_.output_interval},
                            {"steps_cut", y.steps_cut}};
-    summary["metrics"] = y.status == "failed" && !y.finite ? nlohmann::json::object()
-                                                           : metrics_.finish(y.t, world_);
+    summary["metrics"] =
+        y.status == "failed" && !y.finite ? nlohmann::json::object() : metrics_.finish(y.t, world_);
     solver_->add_summary(summary);
   }
 

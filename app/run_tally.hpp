@@ -17,10 +17,10 @@ struct RunTally {
   double dt_min = std::numeric_limits<double>::infinity(), dt_max = 0;
   double max_error = 0, mean_error_sum = 0;
   long steps = 0, penetrations = 0;
-  long cap_hits = 0;              // steps that ended at the solver's iteration cap
+  long cap_hits = 0;                 // steps that ended at the solver's iteration cap
   double worst_cap_compression = 0;  // the largest compression of those steps
-  long steps_cut = 0;             // steps the solver wanted longer than the output interval
-  double dt_requested_max = 0;    // the longest step the solver proposed
+  long steps_cut = 0;                // steps the solver wanted longer than the output interval
+  double dt_requested_max = 0;       // the longest step the solver proposed
   std::string status = "ok", message;
   bool finite = true;
   int frame = 0;  // output times reached after t = 0
@@ -45,11 +45,21 @@ struct RunTally {
   }
 
   nlohmann::json to_json() const {
-    return {{"t", t}, {"dt_min", dt_min}, {"dt_max", dt_max}, {"max_error", max_error},
-            {"mean_error_sum", mean_error_sum}, {"steps", steps}, {"penetrations", penetrations},
-            {"cap_hits", cap_hits}, {"worst_cap_compression", worst_cap_compression},
-            {"steps_cut", steps_cut}, {"dt_requested_max", dt_requested_max},
-            {"status", status}, {"message", message}, {"finite", finite}, {"frame", frame}};
+    return {{"t", t},
+            {"dt_min", dt_min},
+            {"dt_max", dt_max},
+            {"max_error", max_error},
+            {"mean_error_sum", mean_error_sum},
+            {"steps", steps},
+            {"penetrations", penetrations},
+            {"cap_hits", cap_hits},
+            {"worst_cap_compression", worst_cap_compression},
+            {"steps_cut", steps_cut},
+            {"dt_requested_max", dt_requested_max},
+            {"status", status},
+            {"message", message},
+            {"finite", finite},
+            {"frame", frame}};
   }
   void from_json(const nlohmann::json& j) {
     t = j.at("t"), dt_min = j.at("dt_min"), dt_max = j.at("dt_max");

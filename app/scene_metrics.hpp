@@ -84,7 +84,8 @@ class SceneMetrics {
             {"hydrostatic", {height_, pressure_error_, residual_speed_, density_pressure_error_}}};
   }
   void load_state(const nlohmann::json& state) {
-    for (const std::array<double, 3>& r : state.at("records").get<std::vector<std::array<double, 3>>>())
+    for (const std::array<double, 3>& r :
+         state.at("records").get<std::vector<std::array<double, 3>>>())
       replay(r);
     const std::vector<double> h = state.at("hydrostatic").get<std::vector<double>>();
     height_ = h.at(0), pressure_error_ = h.at(1), residual_speed_ = h.at(2);

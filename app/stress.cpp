@@ -58,15 +58,17 @@ void plan_matrix(const StressOptions& options, const std::string& solver,
       c.bulk_modulus = kappa;
       c.step = h;
       c.budget = options.quick ? 2.0 : 30.0;
-      c.arguments = {"--set", "fluid.bulk_modulus=" + exact(kappa),
-                     "--set", std::string("particle_spacing=") + (options.quick ? "0.01143" : "0.005715"),
-                     "--set", "output_interval=" + exact(std::max(base.output_interval, h)),
-                     "--end-time", options.quick ? "0.1" : "0.3"};
+      c.arguments = {
+          "--set",      "fluid.bulk_modulus=" + exact(kappa),
+          "--set",      std::string("particle_spacing=") + (options.quick ? "0.01143" : "0.005715"),
+          "--set",      "output_interval=" + exact(std::max(base.output_interval, h)),
+          "--end-time", options.quick ? "0.1" : "0.3"};
       if (solver == "ip") {
         c.arguments.insert(c.arguments.end(), {"--dt", exact(h)});
       } else {
         // The CFL-stepping solvers sub-step within the budget; the matrix step caps theirs.
-        c.arguments.insert(c.arguments.end(), {"--set", "solvers." + solver + ".max_dt=" + exact(h)});
+        c.arguments.insert(c.arguments.end(),
+                           {"--set", "solvers." + solver + ".max_dt=" + exact(h)});
       }
       cases.push_back(c);
     }
@@ -109,7 +111,8 @@ void measure_steps(const fs::path& csv, StressResult& r) {
     double increase = 0, lo = (*total)[0], hi = (*total)[0], k_max = 0;
     for (std::size_t k = 0; k < total->size(); ++k) {
       if (!std::isfinite((*total)[k])) continue;
-      if (k > 0 && std::isfinite((*total)[k - 1])) increase = std::max(increase, (*total)[k] - (*total)[k - 1]);
+      if (k > 0 && std::isfinite((*total)[k - 1]))
+        increase = std::max(increase, (*total)[k] - (*total)[k - 1]);
       lo = std::min(lo, (*total)[k]), hi = std::max(hi, (*total)[k]);
       if (std::isfinite((*kinetic)[k])) k_max = std::max(k_max, (*kinetic)[k]);
     }
@@ -120,7 +123,8 @@ void measure_steps(const fs::path& csv, StressResult& r) {
   if (std::isnan(r.energy_margin))
     if (const std::vector<double>* margin = table.column("energy_margin"))
       for (double m : *margin)
-        if (std::isfinite(m)) r.energy_margin = std::isnan(r.energy_margin) ? m : std::min(r.energy_margin, m);
+        if (std::isfinite(m))
+          r.energy_margin = std::isnan(r.energy_margin) ? m : std::min(r.energy_margin, m);
 }
 
 /// The result of a case from its child's end and its folder.
@@ -131,14 +135,16 @@ StressResult measure(const StressCase& c, const ChildEnd& end, const fs::path& f
   r.energy_margin = nan_value;
   if (end.timed_out || end.signal != 0) {
     r.status = end.timed_out ? "hung" : "crashed";
-    r.message = end.timed_out ? "killed after the timeout" : "ended by signal " + std::to_string(end.signal);
+    r.message = end.timed_out ? "killed after the timeout"
+                              : "ended by signal " + std::to_string(end.signal);
     return r;
   }
   std::ifstream in(folder / "summary.json");
   const nlohmann::json s = nlohmann::json::parse(in, nullptr, false);
   if (s.is_discarded() || !s.is_object()) {
     r.status = "no_summary";
-    r.message = "exit status " + std::to_string(end.exit_code) + " and no summary.json (see log.txt)";
+    r.message =
+        "exit status " + std::to_string(end.exit_code) + " and no summary.json (see log.txt)";
     return r;
   }
   r.status = s.value("status", "");
@@ -167,9 +173,9 @@ StressResult measure(const StressCase& c, const ChildEnd& end, const fs::path& f
 StressResult run_case(const StressCase& c, const StressOptions& options, const fs::path& runs) {
   const fs::path folder = runs / (c.solver + "_" + c.name);
   fs::create_directories(folder);
-  std::vector<std::string> argv = {options.executable, "run", c.scene, "--solver", c.solver,
-                                   "--out", folder.string(), "--quiet", "--no-frames",
-                                   "--track-energy", "--budget", exact(c.budget)};
+  std::vector<std::string> argv = {
+      options.executable, "run",     c.scene,       "--solver",       c.solver,   "--out",
+      folder.string(),    "--quiet", "--no-frames", "--track-energy", "--budget", exact(c.budget)};
   if (options.threads > 0) argv.insert(argv.end(), {"--threads", std::to_string(options.threads)});
   argv.insert(argv.end(), c.arguments.begin(), c.arguments.end());
   // The budget is checked between steps: allow one long step past it before calling it a hang.
@@ -190,7 +196,9 @@ std::vector<StressCase> plan_stress(const StressOptions& options) {
   }
   if (!options.only.empty())
     cases.erase(std::remove_if(cases.begin(), cases.end(),
-                               [&](const StressCase& c) { return c.name.find(options.only) == std::string::npos; }),
+                               [&](const StressCase& c) {
+                                 return c.name.find(options.only) == std::string::npos;
+                               }),
                 cases.end());
   return cases;
 }
@@ -223,10 +231,11 @@ int run_stress(const StressOptions& options, std::vector<StressResult>* results_
     if (!options.quiet)
       std::fprintf(stderr, "[%zu/%zu] %-6s %-28s %-12s %6.1f s%s%s\n", k + 1, cases.size(),
                    r.c.solver.c_str(), r.c.name.c_str(), r.status.c_str(),
-                   std::isfinite(r.wall_time) ? r.wall_time : 0.0, r.violation.empty() ? "" : "  VIOLATION: ",
-                   r.violation.c_str());
+                   std::isfinite(r.wall_time) ? r.wall_time : 0.0,
+                   r.violation.empty() ? "" : "  VIOLATION: ", r.violation.c_str());
   }
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   write_stress_report(out, results, options.quick, wall, options.plot);
   if (results_out) *results_out = results;
   for (const StressResult& r : results)

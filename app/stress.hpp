@@ -29,12 +29,12 @@ struct StressOptions {
 
 /// One case: a solver on a scene with extra arguments of `ipsph run`.
 struct StressCase {
-  std::string solver, name, group;  // group: "matrix" or "extreme"
-  std::string scene;                // path of the scene file
+  std::string solver, name, group;    // group: "matrix" or "extreme"
+  std::string scene;                  // path of the scene file
   double bulk_modulus = 0, step = 0;  // the matrix cell (0 for extreme scenes)
-  bool moving_collider = false;     // the energy increase is then not measured
+  bool moving_collider = false;       // the energy increase is then not measured
   std::vector<std::string> arguments;
-  double budget = 0;                // wall seconds (--budget)
+  double budget = 0;  // wall seconds (--budget)
 };
 
 struct StressResult {

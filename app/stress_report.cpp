@@ -6,6 +6,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -14,8 +16,6 @@
 #include <sstream>
 #include <stdexcept>
 #include <thread>
-#include <chrono>
-#include <algorithm>
 
 #include "app/output.hpp"
 
@@ -53,7 +53,8 @@ double parse_value(const std::string& text, const fs::path& path, int line) {
     used = 0;
   }
   if (used != text.size() || text.empty())
-    throw std::runtime_error(path.string() + ":" + std::to_string(line) + ": not a number '" + text + "'");
+    throw std::runtime_error(path.string() + ":" + std::to_string(line) + ": not a number '" +
+                             text + "'");
   return value;
 }
 
@@ -95,8 +96,10 @@ std::string g4(double x) {
 std::string quoted(std::string text) {
   std::string out = "\"";
   for (char ch : text) {
-    if (ch == '"') out += "\"\"";
-    else out += (ch == '\n' || ch == '\r') ? ' ' : ch;
+    if (ch == '"')
+      out += "\"\"";
+    else
+      out += (ch == '\n' || ch == '\r') ? ' ' : ch;
   }
   return out + "\"";
 }
@@ -104,8 +107,10 @@ std::string quoted(std::string text) {
 std::string stability_csv(const std::vector<StressResult>& results) {
   std::string text =
       "solver,case,group,bulk_modulus,step,status,outcome,exit_code,finite,penetrations,"
-      "max_compression,mean_compression,energy_increase,energy_increase_rel,energy_margin,energy_violations,"
-      "newton_mean,newton_max,cap_hits,steps,simulated_time,end_time,wall_time_s,violation,message\n";
+      "max_compression,mean_compression,energy_increase,energy_increase_rel,energy_margin,energy_"
+      "violations,"
+      "newton_mean,newton_max,cap_hits,steps,simulated_time,end_time,wall_time_s,violation,"
+      "message\n";
   for (const StressResult& r : results) {
     const StressCase& c = r.c;
     text += c.solver + "," + c.name + "," + c.group + "," + g4(c.bulk_modulus) + "," + g4(c.step) +
@@ -113,10 +118,10 @@ std::string stability_csv(const std::vector<StressResult>& results) {
             (r.finite ? "true" : "false") + "," + std::to_string(r.penetrations) + "," +
             g4(r.max_compression) + "," + g4(r.mean_compression) + "," + g4(r.energy_increase) +
             "," + g4(r.energy_increase_rel) + "," + g4(r.energy_margin) + "," +
-            std::to_string(r.energy_violations) + "," + g4(r.newton_mean) +
-            "," + g4(r.newton_max) + "," + std::to_string(r.cap_hits) + "," +
-            std::to_string(r.steps) + "," + g4(r.simulated_time) + "," + g4(r.end_time) + "," +
-            g4(r.wall_time) + "," + quoted(r.violation) + "," + quoted(r.message) + "\n";
+            std::to_string(r.energy_violations) + "," + g4(r.newton_mean) + "," + g4(r.newton_max) +
+            "," + std::to_string(r.cap_hits) + "," + std::to_string(r.steps) + "," +
+            g4(r.simulated_time) + "," + g4(r.end_time) + "," + g4(r.wall_time) + "," +
+            quoted(r.violation) + "," + quoted(r.message) + "\n";
   }
   return text;
 }
@@ -137,7 +142,8 @@ std::string solver_section(const std::string& solver, const std::vector<StressRe
                " | " + std::to_string(r.penetrations) + " | " + g4(100 * r.max_compression) +
                " | " + g4(100 * r.mean_compression) + " | " + g4(r.energy_increase_rel) + " | " +
                g4(r.newton_mean) + " / " + g4(r.newton_max) + " | " + std::to_string(r.cap_hits) +
-               " | " + g4(r.simulated_time) + " / " + g4(r.end_time) + " | " + g4(r.wall_time) + " |\n";
+               " | " + g4(r.simulated_time) + " / " + g4(r.end_time) + " | " + g4(r.wall_time) +
+               " |\n";
   }
   std::string text = "## " + solver + "\n\n" + std::to_string(kept) + " of " +
                      std::to_string(cases) + " cases keep the contract.\n\n";
@@ -154,23 +160,28 @@ std::string solver_section(const std::string& solver, const std::vector<StressRe
       text += "\n";
     }
   }
-  text += "\n| scene | outcome | finite | penetrations | max compr. % | mean compr. % | "
-          "energy increase (rel.) | Newton mean / max | cap hits | t / end (s) | wall (s) |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|\n" + extreme + "\n";
+  text +=
+      "\n| scene | outcome | finite | penetrations | max compr. % | mean compr. % | "
+      "energy increase (rel.) | Newton mean / max | cap hits | t / end (s) | wall (s) |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n" +
+      extreme + "\n";
   return text;
 }
 
 std::string stability_md(const std::vector<StressResult>& results, bool quick, double wall) {
   std::vector<std::string> solvers;
   for (const StressResult& r : results)
-    if (std::find(solvers.begin(), solvers.end(), r.c.solver) == solvers.end()) solvers.push_back(r.c.solver);
-  std::string text = std::string("# ipsph stress") + (quick ? " --quick" : "") + "\n\n" +
-                     std::to_string(results.size()) + " cases in " + g4(wall) +
-                     " s. Grid cells: outcome, max compression. Definitions: docs/stability.md.\n\n";
+    if (std::find(solvers.begin(), solvers.end(), r.c.solver) == solvers.end())
+      solvers.push_back(r.c.solver);
+  std::string text =
+      std::string("# ipsph stress") + (quick ? " --quick" : "") + "\n\n" +
+      std::to_string(results.size()) + " cases in " + g4(wall) +
+      " s. Grid cells: outcome, max compression. Definitions: docs/stability.md.\n\n";
   for (const std::string& s : solvers) text += solver_section(s, results);
   std::string broken;
   for (const StressResult& r : results)
-    if (!r.violation.empty()) broken += "- " + r.c.solver + " " + r.c.name + ": " + r.violation + "\n";
+    if (!r.violation.empty())
+      broken += "- " + r.c.solver + " " + r.c.name + ": " + r.violation + "\n";
   text += broken.empty() ? "Every case keeps the contract.\n" : "Contract violations:\n\n" + broken;
   return text;
 }
@@ -192,7 +203,8 @@ std::string plot_stress(const fs::path& csv, const fs::path& png) {
 ChildEnd run_child(const std::vector<std::string>& argv, const fs::path& log, double timeout) {
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(),
+                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
@@ -200,7 +212,8 @@ ChildEnd run_child(const std::vector<std::string>& argv, const fs::path& log, do
   pid_t pid = 0;
   const int spawned = posix_spawn(&pid, argv[0].c_str(), &actions, nullptr, args.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
-  if (spawned != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(spawned));
+  if (spawned != 0)
+    throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(spawned));
   ChildEnd end;
   const auto start = std::chrono::steady_clock::now();
   int status = 0;

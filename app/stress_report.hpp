@@ -32,7 +32,8 @@ struct ChildEnd {
 
 /// Runs `argv` (argv[0] a path) with stdout and stderr into `log`; kills it (SIGKILL) after
 /// `timeout` seconds. Throws std::runtime_error if it cannot start.
-ChildEnd run_child(const std::vector<std::string>& argv, const std::filesystem::path& log, double timeout);
+ChildEnd run_child(const std::vector<std::string>& argv, const std::filesystem::path& log,
+                   double timeout);
 
 /// The outcome word of a result in tables and the plot: the status, or "VIOLATION" when the
 /// contract is broken.

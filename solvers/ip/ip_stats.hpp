@@ -42,12 +42,19 @@ struct IpStats {
 
   /// Every counter, for a checkpoint (from_json restores them exactly).
   nlohmann::json to_json() const {
-    return {{"steps", steps}, {"iterations_total", iterations_total}, {"iterations_max", iterations_max},
-            {"backtracks", backtracks}, {"line_search_failures", line_search_failures},
-            {"cap_hits", cap_hits}, {"analyses", analyses}, {"viscosity_iterations", viscosity_iterations},
-            {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
-            {"min_boundary_distance", std::isfinite(min_boundary_distance) ? nlohmann::json(min_boundary_distance)
-                                                                           : nlohmann::json(nullptr)}};
+    return {
+        {"steps", steps},
+        {"iterations_total", iterations_total},
+        {"iterations_max", iterations_max},
+        {"backtracks", backtracks},
+        {"line_search_failures", line_search_failures},
+        {"cap_hits", cap_hits},
+        {"analyses", analyses},
+        {"viscosity_iterations", viscosity_iterations},
+        {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
+        {"min_boundary_distance", std::isfinite(min_boundary_distance)
+                                      ? nlohmann::json(min_boundary_distance)
+                                      : nlohmann::json(nullptr)}};
   }
   void from_json(const nlohmann::json& j) {
     steps = j.at("steps");
