@@ -3,8 +3,12 @@
 // summary.json.
 
 #include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "optim/projected_newton.hpp"
 #include "solvers/ip/energy_check.hpp"
@@ -55,6 +59,55 @@ struct IpStats {
     solve_s += report.linear.solve_s;
     analyses += report.linear.analyses;
     analysis_s += report.linear.analysis_s;
+  }
+
+  /// A double as text that std::stod reads back exactly, infinities included.
+  static std::string exact_text(double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.17g", v);
+    return text;
+  }
+
+  /// Every counter, for a checkpoint (from_json restores them exactly).
+  nlohmann::json to_json() const {
+    return {
+        {"steps", steps},
+        {"iterations_total", iterations_total},
+        {"iterations_max", iterations_max},
+        {"backtracks", backtracks},
+        {"line_search_failures", line_search_failures},
+        {"cap_hits", cap_hits},
+        {"analyses", analyses},
+        {"viscosity_iterations", viscosity_iterations},
+        {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
+        {"min_boundary_distance", std::isfinite(min_boundary_distance)
+                                      ? nlohmann::json(min_boundary_distance)
+                                      : nlohmann::json(nullptr)},
+        {"energy_counts", {energy_checked, energy_unchecked, energy_violations}},
+        // The extremes start at +-inf (nothing checked yet): kept as text so they round-trip.
+        {"energy_extremes", {exact_text(worst_energy_margin), exact_text(worst_margin_over_tolerance),
+                             exact_text(max_total_energy_increase)}}};
+  }
+  void from_json(const nlohmann::json& j) {
+    steps = j.at("steps");
+    iterations_total = j.at("iterations_total");
+    iterations_max = j.at("iterations_max");
+    backtracks = j.at("backtracks");
+    line_search_failures = j.at("line_search_failures");
+    cap_hits = j.at("cap_hits");
+    analyses = j.at("analyses");
+    viscosity_iterations = j.at("viscosity_iterations");
+    const std::vector<double> s = j.at("seconds");
+    viscosity_s = s.at(0), hessian_s = s.at(1), line_search_s = s.at(2);
+    factorization_s = s.at(3), solve_s = s.at(4), analysis_s = s.at(5);
+    const nlohmann::json& d = j.at("min_boundary_distance");
+    min_boundary_distance = d.is_null() ? std::numeric_limits<double>::infinity() : d.get<double>();
+    const std::vector<long> counts = j.at("energy_counts");
+    energy_checked = counts.at(0), energy_unchecked = counts.at(1), energy_violations = counts.at(2);
+    const std::vector<std::string> extremes = j.at("energy_extremes");
+    worst_energy_margin = std::stod(extremes.at(0));
+    worst_margin_over_tolerance = std::stod(extremes.at(1));
+    max_total_energy_increase = std::stod(extremes.at(2));
   }
 
   /// The run-level figures, as summary.json has them.
