@@ -4,13 +4,38 @@
 #include <filesystem>
 #include <iostream>
 
+#include "app/cli_checks.hpp"
 #include "app/compare.hpp"
 #include "app/run.hpp"
 #include "scenes/scene_parser.hpp"
 
 namespace {
 
-int run_command(const ipsph::RunOptions& options) {
+// Option values that would be silently ignored or never end a run are refused (exit 2).
+const CLI::Validator positive{ipsph::cli::positive_finite, "> 0"};
+const CLI::Validator non_negative{ipsph::cli::non_negative_finite, ">= 0"};
+const CLI::Range thread_count{0, ipsph::cli::max_threads};
+
+/// The bad-input checks that need the scene or the file system, before anything is written.
+void check_input(const std::string& scene, const std::vector<std::string>& overrides,
+                 const std::string& out_dir, const ipsph::SizeLimits& limits) {
+  ipsph::cli::check_output_folder("--out", out_dir);
+  ipsph::cli::check_scene_input(scene, overrides, limits);
+}
+
+void add_limit_options(CLI::App* command, ipsph::SizeLimits& limits) {
+  command->add_option("--max-particles", limits.max_particles,
+                      "Refuse a scene estimated above this many particles and boundary samples "
+                      "(default 5e6 in 2D, 2e6 in 3D; docs/scenes.md)")
+      ->check(positive);
+  command->add_option("--max-memory", limits.max_memory_gib,
+                      "Refuse a scene whose memory estimate is above this many GiB")
+      ->check(positive)
+      ->capture_default_str();
+}
+
+int run_command(const ipsph::RunOptions& options, const ipsph::SizeLimits& limits) {
+  check_input(options.scene_path, options.overrides, options.out_dir, limits);
   const ipsph::RunOutcome outcome = ipsph::run_scene(options);
   const nlohmann::json& s = outcome.summary;
   if (!options.quiet) {
@@ -26,29 +51,9 @@ int run_command(const ipsph::RunOptions& options) {
   return outcome.exit_code;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"ipsph: SPH fluids by incremental-potential minimization, beside a WCSPH baseline"};
-  app.set_version_flag("--version", std::string("ipsph ") + IPSPH_VERSION);
-  app.require_subcommand(1);
-
-  ipsph::RunOptions run;
-  CLI::App* run_cmd = app.add_subcommand("run", "Run one scene with one solver");
-  run_cmd->add_option("scene", run.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
-  run_cmd->add_option("--solver", run.solver, "Solver: ip or wcsph")
-      ->check(CLI::IsMember({"ip", "wcsph"}))
-      ->capture_default_str();
-  run_cmd->add_option("--out", run.out_dir, "Output folder")->capture_default_str();
-  run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)");
-  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH default: CFL)");
-  run_cmd->add_option("--set", run.overrides, "Override a scene field: path=value (repeatable)");
-  run_cmd->add_option("--threads", run.threads, "OpenMP threads (default: all cores)");
-  run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds");
-  run_cmd->add_flag("--no-frames", [&](int64_t) { run.write_frames = false; }, "Do not write ParaView frames");
-  run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
-
-  ipsph::CompareOptions compare;
+/// `ipsph compare` and its options, parsed into `compare` and `limits`.
+CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare,
+                              ipsph::SizeLimits& limits) {
   CLI::App* compare_cmd = app.add_subcommand(
       "compare",
       "Work-precision sweep: each solver over its accuracy knob (IP: step and Newton tolerance; "
@@ -62,21 +67,62 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--dts", compare.dts,
                           "IP time steps in s, comma-separated (default: up to 5 steps from the "
                           "WCSPH CFL step to the output interval)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd->add_option("--cfls", compare.cfls, "WCSPH CFL factors, comma-separated (default: 0.1,0.2,0.4)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd->add_option("--tolerances", compare.tolerances,
                           "IP density tolerances: the first at every step, the others at two "
                           "middle steps (default: the scene's and 10 times it)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd->add_option("--set", compare.overrides, "Override a scene field of every run: path=value (repeatable)");
-  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run (default: all cores)");
+  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run, at most 1024 (default 0: all cores)")
+      ->check(thread_count);
   compare_cmd->add_option("--budget", compare.budget, "Wall-time budget of each run in s; a run past it stops as over_budget (0: none)")
+      ->check(non_negative)
       ->capture_default_str();
   compare_cmd->add_option("--reference-dt", compare.reference_dt,
-                          "Step of an extra IP reference run (default: the reference is the IP run at the smallest step)");
+                          "Step of an extra IP reference run (default: the reference is the IP run at the smallest step)")
+      ->check(positive);
   compare_cmd->add_flag("--no-plot", [&](int64_t) { compare.plot = false; }, "Do not write compare.png");
   compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
+  add_limit_options(compare_cmd, limits);
+  return compare_cmd;
+}
+
+int compare_command(const ipsph::CompareOptions& options, const ipsph::SizeLimits& limits) {
+  check_input(options.scene_path, options.overrides, options.out_dir, limits);
+  return ipsph::run_compare(options);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"ipsph: SPH fluids by incremental-potential minimization, beside a WCSPH baseline"};
+  app.set_version_flag("--version", std::string("ipsph ") + IPSPH_VERSION);
+  app.require_subcommand(1);
+
+  ipsph::RunOptions run;
+  ipsph::SizeLimits limits;
+  CLI::App* run_cmd = app.add_subcommand("run", "Run one scene with one solver");
+  run_cmd->add_option("scene", run.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
+  run_cmd->add_option("--solver", run.solver, "Solver: ip or wcsph")
+      ->check(CLI::IsMember({"ip", "wcsph"}))
+      ->capture_default_str();
+  run_cmd->add_option("--out", run.out_dir, "Output folder")->capture_default_str();
+  run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)")->check(positive);
+  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH default: CFL)")->check(positive);
+  run_cmd->add_option("--set", run.overrides, "Override a scene field: path=value (repeatable)");
+  run_cmd->add_option("--threads", run.threads, "OpenMP threads, at most 1024 (default 0: all cores)")->check(thread_count);
+  run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds (0: none)")->check(non_negative);
+  run_cmd->add_flag("--no-frames", [&](int64_t) { run.write_frames = false; }, "Do not write ParaView frames");
+  run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
+  add_limit_options(run_cmd, limits);
+
+  ipsph::CompareOptions compare;
+  CLI::App* compare_cmd = add_compare_command(app, compare, limits);
 
   try {
     app.parse(argc, argv);
@@ -84,8 +130,8 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : ipsph::exit_bad_input;
   }
   try {
-    if (*run_cmd) return run_command(run);
-    if (*compare_cmd) return ipsph::run_compare(compare);
+    if (*run_cmd) return run_command(run, limits);
+    if (*compare_cmd) return compare_command(compare, limits);
   } catch (const ipsph::SceneError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return ipsph::exit_bad_input;

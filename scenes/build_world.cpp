@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "scenes/json_reader.hpp"
+#include "scenes/scene_error.hpp"
 #include "sph/sampling.hpp"
 
 namespace ipsph {
@@ -75,7 +77,9 @@ void add_fluid(const Scene& scene, World<Dim>& world) {
   std::vector<Vec<Dim>> x, v;
   for (const FluidBlock& block : scene.blocks) sample_block(scene, block, x, v);
   const int n = static_cast<int>(x.size());
-  if (n == 0) throw std::invalid_argument(scene.file + ": the fluid blocks contain no particle");
+  if (n == 0)
+    throw SceneError(scene.file, "blocks", "blocks holding at least one particle",
+                     "none left outside the sphere obstacles");
   world.fluid.position.resize(Dim, n);
   world.fluid.velocity.resize(Dim, n);
   world.fluid.id.resize(n);
@@ -154,6 +158,24 @@ void add_colliders(const Scene& scene, World<Dim>& world) {
   for (size_t b = 0; b < samples.size(); ++b) world.boundary.position.col(b) = samples[b];
 }
 
+/// The barrier is infinite at d <= 0 (docs/design.md §1): a particle starting on or inside a
+/// collider has no finite energy. d = d_hat (the shipped scenes' s / 2 from a wall) is valid.
+template <int Dim>
+void check_particles_clear_of_colliders(const Scene& scene, const World<Dim>& world) {
+  for (int i = 0; i < world.fluid.size(); ++i)
+    for (std::size_t c = 0; c < world.colliders.size(); ++c) {
+      const Vec<Dim> x = world.fluid.position.col(i);
+      const double d = world.colliders[c].distance(x, 0.0);
+      if (d > 0) continue;
+      const std::vector<double> at(x.data(), x.data() + Dim);
+      throw SceneError(scene.file, "colliders[" + std::to_string(c) + "]",
+                       "every initial particle strictly on the fluid side (distance > 0)",
+                       "particle " + std::to_string(world.fluid.id[i]) + " at " +
+                           scene_json::format_vector(at) + " at distance " +
+                           scene_json::format_number(d));
+    }
+}
+
 }  // namespace
 
 template <int Dim>
@@ -162,6 +184,7 @@ World<Dim> build_world(const Scene& scene) {
   set_kernel_and_material(scene, world);
   add_fluid(scene, world);
   add_colliders(scene, world);
+  check_particles_clear_of_colliders(scene, world);
   // Fluid particles along a space-filling curve (locality of neighbour loops and matrices).
   world.fluid.permute(morton_order<Dim>(world.fluid.position, world.support_radius()));
   return world;

@@ -9,7 +9,8 @@
 namespace ipsph {
 
 /// The world of `scene` (Dim = scene.dimension), fluid particles along a space-filling curve.
-/// Throws std::invalid_argument if the blocks hold no particle.
+/// Throws SceneError if the blocks hold no particle or a particle starts on or inside a
+/// collider (distance <= 0).
 template <int Dim>
 World<Dim> build_world(const Scene& scene);
 

@@ -9,10 +9,16 @@ namespace ipsph {
 
 namespace {
 
+/// A message part cut to a readable length: a field path or a found value can be as long as
+/// the file (a key of a megabyte, a --set value).
+std::string bounded(const std::string& text, std::size_t limit = 240) {
+  return text.size() <= limit ? text : text.substr(0, limit - 3) + "...";
+}
+
 std::string field_message(const std::string& file, const std::string& field,
                           const std::string& expected, const std::string& got) {
-  std::string message = file + ": field '" + field + "': expected " + expected;
-  if (!got.empty()) message += ", got " + got;
+  std::string message = bounded(file) + ": field '" + bounded(field) + "': expected " + expected;
+  if (!got.empty()) message += ", got " + bounded(got);
   return message;
 }
 
@@ -34,8 +40,43 @@ SceneError SceneError::about_file(std::string file, const std::string& problem) 
 
 namespace scene_json {
 
+namespace {
+
+/// JSON text of a scalar, never throwing on a string cut inside a UTF-8 sequence.
+std::string dump_scalar(const json& value) {
+  return value.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+/// Appends the JSON text of `value` to `out` until `out` holds more than `limit` characters:
+/// each level adds a bracket, so the recursion is as shallow as the limit however deep the
+/// value (a whole dump of a deeply nested value overflows the stack).
+void describe_into(const json& value, std::string& out, std::size_t limit) {
+  if (value.is_string()) {
+    const std::string& text = value.get_ref<const std::string&>();
+    out += dump_scalar(json(text.substr(0, limit + 1)));
+    return;
+  }
+  if (!value.is_structured()) {
+    out += dump_scalar(value);
+    return;
+  }
+  out += value.is_object() ? '{' : '[';
+  bool first = true;
+  for (auto it = value.begin(); it != value.end(); ++it) {
+    if (out.size() > limit) return;
+    if (!first) out += ',';
+    first = false;
+    if (value.is_object()) out += dump_scalar(json(it.key().substr(0, limit + 1))) + ':';
+    describe_into(it.value(), out, limit);
+  }
+  out += value.is_object() ? '}' : ']';
+}
+
+}  // namespace
+
 std::string describe(const json& value) {
-  std::string text = value.dump();
+  std::string text;
+  describe_into(value, text, 60);
   if (text.size() > 60) text = text.substr(0, 57) + "...";
   return text;
 }

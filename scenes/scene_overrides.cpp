@@ -7,6 +7,7 @@
 #include <fstream>
 #include <utility>
 
+#include "scenes/json_text.hpp"
 #include "scenes/scene_parser.hpp"
 
 namespace ipsph {
@@ -25,6 +26,10 @@ bool is_index(const std::string& text) {
   return !text.empty() &&
          std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
 }
+
+/// The largest scene file read (the shipped scenes are a few kB): a device or a runaway file
+/// is refused rather than read until memory runs out.
+constexpr std::size_t max_scene_bytes = std::size_t{64} << 20;
 
 std::vector<PathStep> split_path(const std::string& path, const std::string& override_text,
                                  const std::string& file) {
@@ -56,6 +61,11 @@ std::vector<PathStep> split_path(const std::string& path, const std::string& ove
     if (dot == std::string::npos) break;
     start = dot + 1;
   }
+  if (steps.size() > static_cast<std::size_t>(scene_json::max_nesting_depth))
+    throw SceneError(file, path,
+                     "a field path of at most " + std::to_string(scene_json::max_nesting_depth) +
+                         " steps",
+                     "--set " + override_text);
   return steps;
 }
 
@@ -75,6 +85,41 @@ std::string parent_path(const std::string& path) {
   return last == std::string::npos ? "" : path.substr(0, last);
 }
 
+/// The value of an override. `--set kernel=wendland_c2` should not need shell-escaped quotes:
+/// what is not JSON is a string (then it must be UTF-8, as summary.json will hold it).
+json override_value(const std::string& text, const std::string& field,
+                    const std::string& override_text, const std::string& file) {
+  json value = scene_json::parse_json_text(text, file, field, /*syntax_errors_throw=*/false);
+  if (!value.is_discarded()) return value;
+  value = text;
+  try {
+    (void)value.dump();
+  } catch (const json::type_error&) {
+    throw SceneError(file, field, "a JSON value or UTF-8 text", "invalid UTF-8 in --set " +
+                                                                    override_text);
+  }
+  return value;
+}
+
+/// The text of the scene file at `path`, at most max_scene_bytes.
+std::string read_scene_file(const std::string& path) {
+  if (std::filesystem::is_directory(path))
+    throw SceneError::about_file(path, "cannot open the scene file: it is a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in)
+    throw SceneError::about_file(
+        path, std::string("cannot open the scene file: ") + std::strerror(errno));
+  std::string text;
+  char buffer[1 << 16];
+  while (in.read(buffer, sizeof buffer) || in.gcount() > 0) {
+    text.append(buffer, static_cast<std::size_t>(in.gcount()));
+    if (text.size() > max_scene_bytes)
+      throw SceneError::about_file(path, "the scene file is larger than " +
+                                             std::to_string(max_scene_bytes >> 20) + " MiB");
+  }
+  return text;
+}
+
 }  // namespace
 
 std::string apply_override(json& document, const std::string& override_text,
@@ -86,9 +131,6 @@ std::string apply_override(json& document, const std::string& override_text,
                      "--set " + override_text);
   const std::string path = override_text.substr(0, equals);
   const std::string text = override_text.substr(equals + 1);
-  // `--set kernel=wendland_c2` should not need shell-escaped quotes: what is not JSON is a string.
-  json value = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (value.is_discarded()) value = text;
 
   json* node = &document;
   std::string walked;
@@ -97,7 +139,9 @@ std::string apply_override(json& document, const std::string& override_text,
       if (!is_index(step.text))
         throw SceneError(file, walked, "an array index (" + walked + ".0 or " + walked + "[0])",
                          "'" + step.text + "' in --set " + override_text);
-      const std::size_t index = std::stoul(step.text);
+      // More digits than any array can have indices: refused before std::stoul overflows.
+      const bool too_long = step.text.size() > 9;
+      const std::size_t index = too_long ? node->size() : std::stoul(step.text);
       walked += "[" + step.text + "]";
       if (index >= node->size())
         throw SceneError(file, walked,
@@ -114,28 +158,17 @@ std::string apply_override(json& document, const std::string& override_text,
                        kind + " (in --set " + override_text + ")");
     }
   }
-  *node = std::move(value);
+  *node = override_value(text, walked, override_text, file);
   return walked;
 }
 
 Scene load_scene(const std::string& path, const std::vector<std::string>& overrides) {
-  if (std::filesystem::is_directory(path))
-    throw SceneError::about_file(path, "cannot open the scene file: it is a directory");
-  std::ifstream in(path);
-  if (!in)
-    throw SceneError::about_file(
-        path, std::string("cannot open the scene file: ") + std::strerror(errno));
-  json document;
-  try {
-    document = json::parse(in);
-  } catch (const json::parse_error& error) {
-    // Drop the "[json.exception.parse_error.101] " tag; keep "parse error at line L, column C".
-    std::string message = error.what();
-    const std::size_t tag_end = message.find("] ");
-    if (tag_end != std::string::npos) message = message.substr(tag_end + 2);
-    throw SceneError::about_file(path, "malformed JSON: " + message);
-  }
+  return load_scene_text(read_scene_file(path), path, overrides);
+}
 
+Scene load_scene_text(const std::string& text, const std::string& path,
+                      const std::vector<std::string>& overrides) {
+  json document = scene_json::parse_json_text(text, path, "");
   std::vector<std::pair<std::string, std::string>> overridden;  // (field path, override)
   for (const std::string& override_text : overrides)
     overridden.emplace_back(apply_override(document, override_text, path), override_text);

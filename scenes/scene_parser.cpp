@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "scenes/json_reader.hpp"
+#include "scenes/scene_checks.hpp"
 
 namespace ipsph {
 
@@ -79,6 +80,7 @@ class SceneParser {
 
     check_blocks_inside_colliders(scene);
     check_validation_has_tank(scene);
+    check_scene_consistency(scene);
     return scene;
   }
 

@@ -19,12 +19,18 @@ namespace ipsph {
 /// becomes Scene::file (and the default name). Throws SceneError.
 Scene parse_scene(const nlohmann::json& document, const std::string& file_for_messages);
 
-/// Reads the scene file at `path`, applies the overrides in order, then validates it.
+/// Reads the scene file at `path`, applies the overrides in order, then validates it. The JSON
+/// must nest at most 64 levels, hold each key once per object and no number beyond a double.
 /// Each override is `a.b.c=value`: the value is parsed as JSON if it parses, else taken as a
 /// string; array entries are addressed as `blocks.0.velocity` or `blocks[0].velocity`. An
 /// override must name a field the format knows (it may be absent from the file). Throws
 /// SceneError; an error in an overridden field says which override set it.
 Scene load_scene(const std::string& path, const std::vector<std::string>& overrides = {});
+
+/// load_scene on the text of a scene file (`path` names it in errors): what the fuzz target
+/// drives. Throws SceneError.
+Scene load_scene_text(const std::string& text, const std::string& path,
+                      const std::vector<std::string>& overrides = {});
 
 /// Applies one `a.b.c=value` override to a scene document (used by load_scene; exposed for the
 /// tools that edit scenes) and returns the field's JSON path (`blocks[0].velocity`). Throws
