@@ -12,6 +12,18 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 option(IPSPH_WARNINGS_AS_ERRORS "Treat compiler warnings as errors (CI turns it on)" OFF)
 option(IPSPH_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(IPSPH_BUILD_BENCH "Build the Google Benchmark targets" ON)
+option(IPSPH_BUILD_FUZZ "Build the libFuzzer target fuzz_scene (clang only; docs/testing.md)" OFF)
+
+# The fuzz build instruments every library it links (coverage for libFuzzer, AddressSanitizer),
+# so the flags are set before any target is defined.
+if(IPSPH_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "IPSPH_BUILD_FUZZ needs clang (libFuzzer): configure with "
+                        "-DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address)
+endif()
 
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -104,6 +116,31 @@ if(IPSPH_BUILD_TESTS)
     add_test(NAME code_size COMMAND ${Python3_EXECUTABLE}
              ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_code_size.py ${CMAKE_CURRENT_SOURCE_DIR})
   endif()
+endif()
+
+# Fuzzing the scene parser and the --set path (docs/testing.md). The replay tool runs the seed
+# corpus and saved crash inputs through the same entry point under any compiler.
+set(IPSPH_FUZZ_SEEDS ${CMAKE_CURRENT_BINARY_DIR}/fuzz_seeds)
+file(GLOB IPSPH_SHIPPED_SCENES ${CMAKE_CURRENT_SOURCE_DIR}/scenes/*.json)
+file(COPY ${IPSPH_SHIPPED_SCENES} DESTINATION ${IPSPH_FUZZ_SEEDS})
+if(IPSPH_BUILD_TESTS OR IPSPH_BUILD_FUZZ)
+  enable_testing()
+  add_executable(ipsph_fuzz_replay fuzz/replay_main.cpp fuzz/fuzz_scene_input.cpp)
+  target_link_libraries(ipsph_fuzz_replay PRIVATE ipsph_scenes ipsph_warnings)
+  add_test(NAME fuzz_replay COMMAND ipsph_fuzz_replay ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus
+           ${IPSPH_FUZZ_SEEDS})
+endif()
+if(IPSPH_BUILD_FUZZ)
+  add_executable(fuzz_scene fuzz/fuzz_scene.cpp fuzz/fuzz_scene_input.cpp)
+  target_link_libraries(fuzz_scene PRIVATE ipsph_scenes ipsph_warnings)
+  target_link_options(fuzz_scene PRIVATE -fsanitize=fuzzer,address)
+  # A bounded run: new inputs go to a scratch folder, the committed corpus stays as it is.
+  set(IPSPH_FUZZ_SCRATCH ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus)
+  file(MAKE_DIRECTORY ${IPSPH_FUZZ_SCRATCH})
+  add_test(NAME fuzz_scene_bounded
+           COMMAND fuzz_scene -runs=20000 -max_total_time=60 -timeout=10 -rss_limit_mb=2048
+                   -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${IPSPH_FUZZ_SCRATCH}
+                   ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus ${IPSPH_FUZZ_SEEDS})
 endif()
 
 if(IPSPH_BUILD_BENCH)

@@ -122,25 +122,43 @@ SizeEstimate estimate_size(const Scene& scene) {
     }
   };
   Bounds fluid, all;
+  double widest = 0;
+  const auto reach = [&](const std::vector<double>& lo, const std::vector<double>& hi,
+                         const std::string& name) {
+    all.add(lo, hi);
+    for (std::size_t d = 0; d < all.lo.size(); ++d)
+      if (all.hi[d] - all.lo[d] > widest) {
+        widest = all.hi[d] - all.lo[d];
+        estimate.widest = name;
+      }
+  };
   for (std::size_t b = 0; b < scene.blocks.size(); ++b) {
     const FluidBlock& block = scene.blocks[b];
+    Bounds bounds;
     if (block.shape == "sphere")
-      fluid.add_ball(block.center, block.radius);
+      bounds.add_ball(block.center, block.radius);
     else
-      fluid.add(block.min, block.max);
+      bounds.add(block.min, block.max);
+    const std::string name = "blocks[" + std::to_string(b) + "]";
+    fluid.add(bounds.lo, bounds.hi);
+    reach(bounds.lo, bounds.hi, name);
     const double points = block_points(scene, block);
     estimate.fluid += points;
-    count(points, "blocks[" + std::to_string(b) + "]");
+    count(points, name);
   }
-  all = fluid;
   const int layers = static_cast<int>(std::ceil(scene.support_radius_factor - 1e-9));
   for (std::size_t c = 0; c < scene.colliders.size(); ++c) {
     const ColliderSpec& collider = scene.colliders[c];
-    if (collider.type == "box") all.add(collider.min, collider.max);
-    if (collider.type == "sphere") all.add_ball(collider.center, collider.radius);
+    const std::string name = "colliders[" + std::to_string(c) + "]";
+    if (collider.type == "box") reach(collider.min, collider.max, name);
+    if (collider.type == "sphere") {
+      Bounds ball;
+      ball.add_ball(collider.center, collider.radius);
+      reach(ball.lo, ball.hi, name);
+    }
     const double points = collider_points(scene, collider, layers, fluid);
     estimate.boundary += points;
-    count(points, "colliders[" + std::to_string(c) + "]");
+    count(points, name);
   }
   for (std::size_t d = 0; d < all.lo.size(); ++d)
     estimate.extent_spacings =
@@ -162,7 +180,8 @@ void check_scene_size(const Scene& scene, const SizeLimits& limits) {
     throw SceneError(scene.file, "particle_spacing",
                      "blocks and colliders within " + format_count(max_extent_spacings) +
                          " particle spacings along every axis",
-                     "an extent of " + format_count(estimate.extent_spacings) + " spacings");
+                     "an extent of " + format_count(estimate.extent_spacings) +
+                         " spacings (reached with " + estimate.widest + ")");
   const std::string where = " (the most in " + estimate.largest + ")";
   if (!(estimate.particles() <= max_particles))
     throw SceneError(scene.file, "particle_spacing",

@@ -15,6 +15,7 @@ struct SizeEstimate {
   double bytes = 0;            // memory: per particle and per neighbour pair, see the .cpp
   double extent_spacings = 0;  // the scene's largest extent along an axis, in spacings
   std::string largest;         // the block or collider contributing the most points
+  std::string widest;          // the block or collider reaching farthest from the others
   double particles() const { return fluid + boundary; }
 };
 
