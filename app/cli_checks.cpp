@@ -40,7 +40,8 @@ std::string non_negative_finite(const std::string& text) {
 void check_output_folder(const std::string& option, const std::string& folder) {
   namespace fs = std::filesystem;
   const std::string name = option + " " + folder;
-  if (folder.empty()) throw std::invalid_argument(option + ": expected a folder, got an empty path");
+  if (folder.empty())
+    throw std::invalid_argument(option + ": expected a folder, got an empty path");
   std::error_code error;
   const fs::file_status status = fs::status(folder, error);
   if (fs::exists(status)) {

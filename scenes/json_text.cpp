@@ -59,10 +59,10 @@ class PathTracker {
   void open(bool is_array) {
     const std::string path = current();
     if (static_cast<int>(open_.size()) >= max_nesting_depth)
-      throw SceneError(file_, path,
-                       "at most " + std::to_string(max_nesting_depth) +
-                           " levels of nested objects and arrays",
-                       "deeper nesting");
+      throw SceneError(
+          file_, path,
+          "at most " + std::to_string(max_nesting_depth) + " levels of nested objects and arrays",
+          "deeper nesting");
     open_.push_back(OpenValue{is_array, path, 0, {}, ""});
   }
 

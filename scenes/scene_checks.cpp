@@ -29,8 +29,7 @@ double distance(const std::vector<double>& a, const std::vector<double>& b) {
 double distance_to_box(const std::vector<double>& point, const std::vector<double>& lo,
                        const std::vector<double>& hi) {
   std::vector<double> nearest = point;
-  for (std::size_t d = 0; d < point.size(); ++d)
-    nearest[d] = std::clamp(point[d], lo[d], hi[d]);
+  for (std::size_t d = 0; d < point.size(); ++d) nearest[d] = std::clamp(point[d], lo[d], hi[d]);
   return distance(point, nearest);
 }
 
@@ -52,8 +51,7 @@ double overlap(const FluidBlock& a, const FluidBlock& b) {
 std::string block_text(const FluidBlock& block) {
   if (block.shape == "box")
     return "a box from " + format_vector(block.min) + " to " + format_vector(block.max);
-  return "a sphere at " + format_vector(block.center) + " of radius " +
-         format_number(block.radius);
+  return "a sphere at " + format_vector(block.center) + " of radius " + format_number(block.radius);
 }
 
 void check_support_radius_factor(const Scene& scene) {
@@ -76,8 +74,7 @@ void check_blocks_apart(const Scene& scene) {
       throw SceneError(scene.file, indexed("blocks", b),
                        "a block that does not overlap " + indexed("blocks", a) + " (" +
                            block_text(scene.blocks[a]) + ")",
-                       block_text(scene.blocks[b]) + ", overlapping it by " +
-                           format_number(depth));
+                       block_text(scene.blocks[b]) + ", overlapping it by " + format_number(depth));
     }
 }
 

@@ -56,7 +56,8 @@ double ball_volume(int dimension, double radius) {
 
 double block_points(const Scene& scene, const FluidBlock& block) {
   const double s = scene.particle_spacing;
-  if (block.shape == "sphere") return ball_volume(scene.dimension, block.radius) / std::pow(s, scene.dimension);
+  if (block.shape == "sphere")
+    return ball_volume(scene.dimension, block.radius) / std::pow(s, scene.dimension);
   double count = 1;
   for (std::size_t d = 0; d < block.min.size(); ++d)
     count *= lattice_count(block.max[d] - block.min[d], s);
@@ -65,8 +66,7 @@ double block_points(const Scene& scene, const FluidBlock& block) {
 
 /// Mirrors the samplers of sph/sampling.hpp (the points they visit, an upper bound of those
 /// they keep) with `layers` of samples; `fluid` bounds the blocks (for a half-space).
-double collider_points(const Scene& scene, const ColliderSpec& c, int layers,
-                       const Bounds& fluid) {
+double collider_points(const Scene& scene, const ColliderSpec& c, int layers, const Bounds& fluid) {
   if (!c.boundary_samples) return 0;
   const double s = scene.particle_spacing;
   const int dim = scene.dimension;
@@ -102,7 +102,8 @@ double collider_points(const Scene& scene, const ColliderSpec& c, int layers,
 
 /// A count as a message shows it: whole below 10^12, else in three significant digits.
 std::string format_count(double count) {
-  if (count >= 0 && count < 1e12) return std::to_string(static_cast<long long>(std::llround(count)));
+  if (count >= 0 && count < 1e12)
+    return std::to_string(static_cast<long long>(std::llround(count)));
   char text[32];
   std::snprintf(text, sizeof text, "%.3g", count);
   return text;

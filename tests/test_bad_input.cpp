@@ -57,9 +57,8 @@ class BadInput {
     const bool names_out = arguments.find("--out ") != std::string::npos;
     const std::string line = "cd '" + folder_.path().string() + "' && " + IPSPH_BINARY + " " +
                              command + " scene.json " + (names_out ? "" : "--out out ") +
-                             "--quiet --no-" +
-                             (command == "run" ? "frames " : "plot ") + arguments +
-                             " > /dev/null 2> stderr.txt";
+                             "--quiet --no-" + (command == "run" ? "frames " : "plot ") +
+                             arguments + " > /dev/null 2> stderr.txt";
     const auto start = std::chrono::steady_clock::now();
     const int status = std::system(line.c_str());
     Outcome outcome;
@@ -141,12 +140,15 @@ TEST(BadInput, NanAndInfinityLiteralsNameTheField) {
 // --- physical values -----------------------------------------------------------------------
 
 TEST(BadInput, NonPositiveOrNonFinitePhysicalValuesNameTheField) {
-  BadInput(edited([](json& s) { s["particle_spacing"] = 0; }))
-      .expect_refused("", {"scene.json: field 'particle_spacing'", "positive"});
-  BadInput(edited([](json& s) { s["fluid"]["rest_density"] = -1; }))
-      .expect_refused("", {"field 'fluid.rest_density'", "positive"});
-  BadInput(edited([](json& s) { s["output_interval"] = 0; }))
-      .expect_refused("", {"field 'output_interval'", "positive"});
+  BadInput(edited([](json& s) {
+    s["particle_spacing"] = 0;
+  })).expect_refused("", {"scene.json: field 'particle_spacing'", "positive"});
+  BadInput(edited([](json& s) {
+    s["fluid"]["rest_density"] = -1;
+  })).expect_refused("", {"field 'fluid.rest_density'", "positive"});
+  BadInput(edited([](json& s) {
+    s["output_interval"] = 0;
+  })).expect_refused("", {"field 'output_interval'", "positive"});
   BadInput().expect_refused("--set fluid.bulk_modulus=inf",
                             {"field 'fluid.bulk_modulus'", "positive number"});
   BadInput().expect_refused("--set gravity=[0,nan]", {"field 'gravity'", "2 numbers"});
@@ -163,24 +165,24 @@ TEST(BadInput, SupportRadiusFactorOutOfRange) {
 
 TEST(BadInput, ParticleCountAboveTheLimitIsRefusedAtOnce) {
   // 10^9 particles: refused from the estimate, before anything is allocated.
-  BadInput().expect_refused("--set particle_spacing=3e-6",
-                            {"field 'particle_spacing'", "at most 5000000 particles",
-                             "--max-particles", "blocks[0]"});
+  BadInput().expect_refused(
+      "--set particle_spacing=3e-6",
+      {"field 'particle_spacing'", "at most 5000000 particles", "--max-particles", "blocks[0]"});
   // The limit is an option: the small scene is over a limit of 100.
   BadInput().expect_refused("--max-particles 100", {"at most 100 particles"});
   BadInput().expect_refused("--max-particles 0", {"--max-particles"});
 }
 
 TEST(BadInput, MemoryEstimateAboveTheLimitIsRefused) {
-  BadInput().expect_refused("--max-memory 1e-6", {"field 'particle_spacing'", "GiB", "--max-memory"});
+  BadInput().expect_refused("--max-memory 1e-6",
+                            {"field 'particle_spacing'", "GiB", "--max-memory"});
 }
 
 TEST(BadInput, HugeColliderExtentIsRefusedAtOnce) {
   BadInput().expect_refused("--set 'colliders[0].max=[1e9,0.2]'",
                             {"particle spacings along every axis", "colliders[0]"});
-  BadInput().expect_refused(
-      "--set 'colliders[0].max=[1.5e3,1.5e3]' --set particle_spacing=0.002",
-      {"at most 5000000 particles", "colliders[0]"});
+  BadInput().expect_refused("--set 'colliders[0].max=[1.5e3,1.5e3]' --set particle_spacing=0.002",
+                            {"at most 5000000 particles", "colliders[0]"});
 }
 
 // --- geometry ------------------------------------------------------------------------------

@@ -4,21 +4,20 @@
 // the process must not die of a signal, must not hang, must exit 0, 2 or 3, and an exit 3
 // must leave its summary.json (a bad-input exit 2 must leave no output folder).
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <fcntl.h>
-
 #include <algorithm>
 #include <chrono>
-#include <nlohmann/json.hpp>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 #include <thread>
@@ -106,8 +105,9 @@ class Mutator {
           }
           [[fallthrough]];
         case 2: {
-          static const json replacements[] = {"NaN", "Infinity", "-1e999", json::array(),
-                                              json::object(), true, nullptr, "x", 1e308};
+          static const json replacements[] = {"NaN",          "Infinity", "-1e999", json::array(),
+                                              json::object(), true,       nullptr,  "x",
+                                              1e308};
           const json& value = replacements[pick(9)];
           document.at(pointer) = value;
           mutant.description += " " + path + "=" + value.dump();
@@ -127,8 +127,8 @@ class Mutator {
           mutant.description += " duplicate " + duplicate;
           break;
         default: {
-          static const char* const values[] = {"1e308", "-1e308", "nan", "[]", "{}", "\"x\"",
-                                               "1e999", "0", "-1", "[[[[1]]]]"};
+          static const char* const values[] = {"1e308", "-1e308", "nan", "[]", "{}",
+                                               "\"x\"", "1e999",  "0",   "-1", "[[[[1]]]]"};
           std::string field = path.substr(1);
           std::replace(field.begin(), field.end(), '/', '.');
           mutant.arguments.push_back("--set");
@@ -146,7 +146,9 @@ class Mutator {
   }
 
  private:
-  std::size_t pick(std::size_t n) { return std::uniform_int_distribution<std::size_t>(0, n - 1)(random_); }
+  std::size_t pick(std::size_t n) {
+    return std::uniform_int_distribution<std::size_t>(0, n - 1)(random_);
+  }
 
   static std::vector<std::string> leaf_paths(const json& document) {
     std::vector<std::string> paths;
@@ -162,8 +164,8 @@ class Mutator {
 TEST(Mutation, MutatedRunsExitCleanly) {
   const fs::path scenes = fs::path(IPSPH_SOURCE_DIR) / "scenes";
   std::vector<json> shipped;
-  for (const char* name : {"dam_break_2d.json", "hydrostatic_2d.json", "elliptical_drop_2d.json",
-                           "dam_break_3d.json"})
+  for (const char* name :
+       {"dam_break_2d.json", "hydrostatic_2d.json", "elliptical_drop_2d.json", "dam_break_3d.json"})
     shipped.push_back(json::parse(testing_support::read_text(scenes / name)));
   testing_support::TempFolder folder;
   // A longer search: IPSPH_MUTATION_SEED=<n> IPSPH_MUTATION_RUNS=<n> (docs/testing.md).
@@ -177,9 +179,21 @@ TEST(Mutation, MutatedRunsExitCleanly) {
     const fs::path scene = folder.path() / ("mutant_" + std::to_string(run) + ".json");
     const fs::path out = folder.path() / ("out_" + std::to_string(run));
     std::ofstream(scene) << mutant.scene_text;
-    std::vector<std::string> args = {IPSPH_BINARY, "run", scene.string(), "--out", out.string(),
-                                     "--end-time", "0.003", "--threads", "1", "--no-frames",
-                                     "--quiet", "--budget", "2", "--max-particles", "20000"};
+    std::vector<std::string> args = {IPSPH_BINARY,
+                                     "run",
+                                     scene.string(),
+                                     "--out",
+                                     out.string(),
+                                     "--end-time",
+                                     "0.003",
+                                     "--threads",
+                                     "1",
+                                     "--no-frames",
+                                     "--quiet",
+                                     "--budget",
+                                     "2",
+                                     "--max-particles",
+                                     "20000"};
     args.insert(args.end(), mutant.arguments.begin(), mutant.arguments.end());
     const fs::path log = folder.path() / "log.txt";
     const Finished finished = run_with_timeout(args, log, 60);

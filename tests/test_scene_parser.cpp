@@ -358,5 +358,25 @@ TEST(SceneParser, OverrideOfWrongValue) {
   expect_override_error("end_time", "end_time", "an override of the form a.b.c=value");
 }
 
+TEST(SceneParser, MessagesStayShortWhateverTheValue) {
+  // A value nested as deep as allowed, a long string and a long key: each message is cut
+  // before it is formatted (a whole dump of a deep value overflowed the stack).
+  const std::string path = write_scene("short_messages", minimal_scene());
+  const std::string deep = std::string(60, '[') + std::string(60, ']');
+  const std::string long_text(1 << 20, 'x');
+  for (const std::string& override_text :
+       {"fluid=" + deep, "name=" + deep, "fluid.rest_density=\"" + long_text + "\"",
+        "fluid." + long_text + "=1"}) {
+    const std::string message = load_error(path, {override_text}).what();
+    EXPECT_LT(message.size(), 1500u) << message.substr(0, 200);
+  }
+}
+
+TEST(SceneParser, TextIsParsedLikeAFile) {
+  const Scene scene = load_scene_text(minimal_scene().dump(), "inline.json", {"end_time=0.5"});
+  EXPECT_EQ(scene.file, "inline.json");
+  EXPECT_EQ(scene.end_time, 0.5);
+}
+
 }  // namespace
 }  // namespace ipsph
