@@ -62,10 +62,10 @@ std::vector<PathStep> split_path(const std::string& path, const std::string& ove
     start = dot + 1;
   }
   if (steps.size() > static_cast<std::size_t>(scene_json::max_nesting_depth))
-    throw SceneError(file, path,
-                     "a field path of at most " + std::to_string(scene_json::max_nesting_depth) +
-                         " steps",
-                     "--set " + override_text);
+    throw SceneError(
+        file, path,
+        "a field path of at most " + std::to_string(scene_json::max_nesting_depth) + " steps",
+        "--set " + override_text);
   return steps;
 }
 
@@ -95,8 +95,8 @@ json override_value(const std::string& text, const std::string& field,
   try {
     (void)value.dump();
   } catch (const json::type_error&) {
-    throw SceneError(file, field, "a JSON value or UTF-8 text", "invalid UTF-8 in --set " +
-                                                                    override_text);
+    throw SceneError(file, field, "a JSON value or UTF-8 text",
+                     "invalid UTF-8 in --set " + override_text);
   }
   return value;
 }
@@ -114,8 +114,8 @@ std::string read_scene_file(const std::string& path) {
   while (in.read(buffer, sizeof buffer) || in.gcount() > 0) {
     text.append(buffer, static_cast<std::size_t>(in.gcount()));
     if (text.size() > max_scene_bytes)
-      throw SceneError::about_file(path, "the scene file is larger than " +
-                                             std::to_string(max_scene_bytes >> 20) + " MiB");
+      throw SceneError::about_file(
+          path, "the scene file is larger than " + std::to_string(max_scene_bytes >> 20) + " MiB");
   }
   return text;
 }
