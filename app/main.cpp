@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "app/cli_checks.hpp"
 #include "app/compare.hpp"
 #include "app/compare_solvers.hpp"
 #include "app/run.hpp"
@@ -13,7 +14,33 @@
 
 namespace {
 
-int run_command(const ipsph::RunOptions& options) {
+// Option values that would be silently ignored or never end a run are refused (exit 2).
+const CLI::Validator positive{ipsph::cli::positive_finite, "> 0"};
+const CLI::Validator non_negative{ipsph::cli::non_negative_finite, ">= 0"};
+const CLI::Range thread_count{0, ipsph::cli::max_threads};
+
+/// The bad-input checks that need the scene or the file system, before anything is written.
+void check_input(const std::string& scene, const std::vector<std::string>& overrides,
+                 const std::string& out_dir, const ipsph::SizeLimits& limits) {
+  ipsph::cli::check_output_folder("--out", out_dir);
+  ipsph::cli::check_scene_input(scene, overrides, limits);
+}
+
+void add_limit_options(CLI::App* command, ipsph::SizeLimits& limits) {
+  command->add_option("--max-particles", limits.max_particles,
+                      "Refuse a scene estimated above this many particles and boundary samples "
+                      "(default 5e6 in 2D, 2e6 in 3D; docs/scenes.md)")
+      ->check(positive);
+  command->add_option("--max-memory", limits.max_memory_gib,
+                      "Refuse a scene whose memory estimate is above this many GiB")
+      ->check(positive)
+      ->capture_default_str();
+}
+
+
+int run_command(const ipsph::RunOptions& options, const ipsph::SizeLimits& limits) {
+  // A resumed run's scene and options are the checkpoint's, checked when it was started.
+  if (!options.resume) check_input(options.scene_path, options.overrides, options.out_dir, limits);
   const ipsph::RunOutcome outcome = ipsph::run_scene(options);
   const nlohmann::json& s = outcome.summary;
   if (!options.quiet) {
@@ -25,16 +52,13 @@ int run_command(const ipsph::RunOptions& options) {
     if (!s.value("message", std::string()).empty())
       std::printf("message: %s\n", s["message"].get<std::string>().c_str());
     std::printf("results: %s\n", (std::filesystem::path(options.out_dir) / "summary.json").c_str());
-  } else if (outcome.exit_code != ipsph::exit_ok) {
-    // Quiet or not, a run that did not finish says why on the terminal.
-    std::fprintf(stderr, "%s: %s\n", s.value("status", "").c_str(),
-                 s.value("message", std::string()).c_str());
   }
   return outcome.exit_code;
 }
 
 /// `ipsph compare` and its options (docs/results.md, "How the comparison is made").
-CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare) {
+CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare,
+                              ipsph::SizeLimits& limits) {
   CLI::App* compare_cmd = app.add_subcommand(
       "compare",
       "Work-precision sweep: each solver over its accuracy knob (IP: step and Newton tolerance; "
@@ -53,47 +77,64 @@ CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare) {
   compare_cmd->add_option("--dts", compare.dts,
                           "IP time steps in s, comma-separated (default: up to 5 steps from the "
                           "WCSPH CFL step to the output interval)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd->add_option("--cfls", compare.cfls, "WCSPH and DFSPH CFL factors, comma-separated (default: 0.1,0.2,0.4)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd->add_option("--tolerances", compare.tolerances,
                           "IP density tolerances: the first at every step, the others at two "
                           "middle steps (default: the scene's and 10 times it)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd
       ->add_option("--dfsph-tolerances", compare.dfsph_tolerances,
                    "DFSPH density tolerances: the first at every CFL factor, the others at "
                    "two middle ones (default: the scene's)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd
       ->add_option("--resolutions", compare.resolutions,
                    "Run the whole sweep at each resolution: particles across the scene's "
                    "validation length (column width, drop radius, tank width; "
                    "docs/results.md), comma-separated")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd
       ->add_option("--spacings", compare.spacings,
                    "The same as particle spacings in m (instead of --resolutions)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(positive);
   compare_cmd->add_option("--error-target", compare.error_target,
                           "The error the headline asks for, in the scene metric's units "
-                          "(default: the scene's validation.error_target)");
+                          "(default: the scene's validation.error_target)")
+      ->check(positive);
   compare_cmd->add_option("--set", compare.overrides, "Override a scene field of every run: path=value (repeatable)");
-  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run (default: all cores)");
+  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run, at most 1024 (default 0: all cores)")
+      ->check(thread_count);
   compare_cmd->add_option("--budget", compare.budget, "Wall-time budget of each run in s; a run past it stops as over_budget (0: none)")
+      ->check(non_negative)
       ->capture_default_str();
   compare_cmd->add_option("--reference-dt", compare.reference_dt,
-                          "Step of an extra IP reference run (default: the reference is the IP run at the smallest step)");
+                          "Step of an extra IP reference run (default: the reference is the IP run at the smallest step)")
+      ->check(positive);
   compare_cmd->add_flag("--no-plot", [&](int64_t) { compare.plot = false; }, "Do not write compare.png");
   compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
+  add_limit_options(compare_cmd, limits);
   return compare_cmd;
+}
+
+int compare_command(const ipsph::CompareOptions& options, const ipsph::SizeLimits& limits) {
+  check_input(options.scene_path, options.overrides, options.out_dir, limits);
+  return ipsph::run_compare(options);
 }
 
 /// `ipsph run`'s restart options: --checkpoint-every, --resume (the scene is then optional),
 /// and --track-energy (the stress suite's energy columns).
 void add_restart_options(CLI::App& run_cmd, ipsph::RunOptions& run, std::string& resume_dir) {
   run_cmd.add_option("--checkpoint-every", run.checkpoint_every,
-                     "Write OUT/checkpoint.cbor every this many simulated seconds (0: never)");
+                     "Write OUT/checkpoint.cbor every this many simulated seconds (0: never)")
+      ->check(non_negative);
   run_cmd.add_option("--resume", resume_dir,
                      "Continue the run in this folder from its checkpoint (the scene argument is "
                      "then ignored: scene, solver and options are the checkpoint's)");
@@ -120,7 +161,8 @@ CLI::App* add_stress_command(CLI::App& app, ipsph::StressOptions& stress) {
       "scenes/extreme/; writes stability.csv, stability.md, stability.png (docs/stability.md)");
   stress_cmd->add_option("--out", stress.out_dir, "Output folder")->required();
   stress_cmd->add_flag("--quick", stress.quick, "The small version (under 2 minutes)");
-  stress_cmd->add_option("--threads", stress.threads, "OpenMP threads of each run (default: all cores)");
+  stress_cmd->add_option("--threads", stress.threads, "OpenMP threads of each run, at most 1024 (default 0: all cores)")
+      ->check(thread_count);
   stress_cmd->add_flag("--quiet", stress.quiet, "No progress on stderr");
   return stress_cmd;
 }
@@ -133,24 +175,26 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   ipsph::RunOptions run;
+  ipsph::SizeLimits limits;
   CLI::App* run_cmd = app.add_subcommand("run", "Run one scene with one solver");
   run_cmd->add_option("scene", run.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
   run_cmd->add_option("--solver", run.solver, "Solver: ip or wcsph")
       ->check(CLI::IsMember({"ip", "wcsph"}))
       ->capture_default_str();
   run_cmd->add_option("--out", run.out_dir, "Output folder")->capture_default_str();
-  run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)");
-  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH default: CFL)");
+  run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)")->check(positive);
+  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH default: CFL)")->check(positive);
   run_cmd->add_option("--set", run.overrides, "Override a scene field: path=value (repeatable)");
-  run_cmd->add_option("--threads", run.threads, "OpenMP threads (default: all cores)");
-  run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds");
+  run_cmd->add_option("--threads", run.threads, "OpenMP threads, at most 1024 (default 0: all cores)")->check(thread_count);
+  run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds (0: none)")->check(non_negative);
   run_cmd->add_flag("--no-frames", [&](int64_t) { run.write_frames = false; }, "Do not write ParaView frames");
   run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
+  add_limit_options(run_cmd, limits);
   std::string resume_dir;
   add_restart_options(*run_cmd, run, resume_dir);
 
   ipsph::CompareOptions compare;
-  CLI::App* compare_cmd = add_compare_command(app, compare);
+  CLI::App* compare_cmd = add_compare_command(app, compare, limits);
 
   ipsph::StressOptions stress;
   CLI::App* stress_cmd = add_stress_command(app, stress);
@@ -161,9 +205,9 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : ipsph::exit_bad_input;
   }
   try {
-    if (*run_cmd) return run_command(with_resume(run, resume_dir));
+    if (*run_cmd) return run_command(with_resume(run, resume_dir), limits);
     if (*stress_cmd) return ipsph::run_stress(stress);
-    if (*compare_cmd) return ipsph::run_compare(compare);
+    if (*compare_cmd) return compare_command(compare, limits);
   } catch (const ipsph::SceneError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return ipsph::exit_bad_input;
