@@ -52,6 +52,10 @@ int run_command(const ipsph::RunOptions& options, const ipsph::SizeLimits& limit
     if (!s.value("message", std::string()).empty())
       std::printf("message: %s\n", s["message"].get<std::string>().c_str());
     std::printf("results: %s\n", (std::filesystem::path(options.out_dir) / "summary.json").c_str());
+  } else if (outcome.exit_code != ipsph::exit_ok) {
+    // Quiet or not, a run that did not finish says why on the terminal.
+    std::fprintf(stderr, "%s: %s\n", s.value("status", "").c_str(),
+                 s.value("message", std::string()).c_str());
   }
   return outcome.exit_code;
 }
