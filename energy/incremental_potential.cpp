@@ -68,25 +68,27 @@ const ParticleState<Dim>& IncrementalPotential<Dim>::state_at(const Points<Dim>&
 }
 
 template <int Dim>
-double IncrementalPotential<Dim>::value(const Points<Dim>& x) {
+double IncrementalPotential<Dim>::sum_of_values(const Points<Dim>& x, bool potential_only) {
   // Feasibility first: no neighbour search for a point a barrier rejects.
   for (const WeightedTerm& t : terms_)
     if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
   const ParticleState<Dim>& s = state_at(x);
-  double e = 0;
-  for (const WeightedTerm& t : terms_) e += weight(t) * t.term->value(s);
-  return e;
+  double sum = 0;
+  for (const WeightedTerm& t : terms_) {
+    if (potential_only && !t.step_squared) continue;
+    sum += (potential_only ? 1.0 : weight(t)) * t.term->value(s);
+  }
+  return sum;
+}
+
+template <int Dim>
+double IncrementalPotential<Dim>::value(const Points<Dim>& x) {
+  return sum_of_values(x, false);
 }
 
 template <int Dim>
 double IncrementalPotential<Dim>::potential_energy(const Points<Dim>& x) {
-  for (const WeightedTerm& t : terms_)
-    if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
-  const ParticleState<Dim>& s = state_at(x);
-  double psi = 0;
-  for (const WeightedTerm& t : terms_)
-    if (t.step_squared) psi += t.term->value(s);
-  return psi;
+  return sum_of_values(x, true);
 }
 
 template <int Dim>

@@ -75,6 +75,9 @@ class IncrementalPotential {
     bool step_squared;
   };
   double weight(const WeightedTerm& t) const { return t.step_squared ? dt_ * dt_ : 1.0; }
+  /// sum_k w_k Psi_k(x), or with potential_only the unweighted sum of the h^2 terms; +inf
+  /// where a term is infeasible.
+  double sum_of_values(const Points<Dim>& x, bool potential_only);
   template <class Term>
   Term* add_term(std::unique_ptr<Term> term, bool step_squared);
 
