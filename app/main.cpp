@@ -7,6 +7,7 @@
 #include "app/compare.hpp"
 #include "app/run.hpp"
 #include "scenes/scene_parser.hpp"
+#include "solvers/solver.hpp"
 
 namespace {
 
@@ -36,8 +37,11 @@ int main(int argc, char** argv) {
   ipsph::RunOptions run;
   CLI::App* run_cmd = app.add_subcommand("run", "Run one scene with one solver");
   run_cmd->add_option("scene", run.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
-  run_cmd->add_option("--solver", run.solver, "Solver: ip or wcsph")
-      ->check(CLI::IsMember({"ip", "wcsph"}))
+  std::string solver_list;
+  for (const std::string& name : ipsph::solver_names())
+    solver_list += (solver_list.empty() ? "" : ", ") + name;
+  run_cmd->add_option("--solver", run.solver, "Solver: " + solver_list)
+      ->check(CLI::IsMember(ipsph::solver_names()))
       ->capture_default_str();
   run_cmd->add_option("--out", run.out_dir, "Output folder")->capture_default_str();
   run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)");

@@ -44,6 +44,22 @@ struct WcsphSettings {
   bool clamp_pressure = true;          // p >= 0 (no tension); off for closed drops
 };
 
+/// The section `solvers.dfsph`: the divergence-free solver's parameters (docs/scenes.md).
+struct DfsphSettings {
+  double cfl = 0.4;                     // h <= cfl * s / |v + h a|max (s: particle spacing)
+  double max_dt = 0;                    // optional cap on the step (0: the output interval)
+  double max_density_error = 1e-3;      // mean predicted compression the pressure solve stops at
+  double max_divergence_error = 1e-3;   // mean predicted compression rate times h
+  int min_iterations = 2;               // of the constant-density solve
+  int max_iterations = 100;             // of the constant-density solve
+  int max_divergence_iterations = 100;  // of the divergence solve
+  bool divergence_solver = true;
+  bool warm_start = true;
+  double xsph = 0.0;                    // XSPH epsilon
+  double artificial_viscosity = 0.0;    // Monaghan alpha
+  double sound_speed = 0;               // c of the AV term, m/s; 0: sqrt(bulk_modulus / rho0)
+};
+
 /// Hessian model of the bulk term (solvers.ip.hessian); the IP solver maps it onto energy's.
 enum class IpHessianModel { gauss_newton, lumped, projected };
 /// How the Newton system is solved (solvers.ip.linear).
@@ -128,6 +144,7 @@ struct Scene {
   std::vector<ColliderSpec> colliders;
   WcsphSettings wcsph;
   IpSettings ip;
+  DfsphSettings dfsph;
   ValidationSpec validation;
   int reorder_interval = 0;  // steps between space-filling-curve reorders (0: at start only)
 };

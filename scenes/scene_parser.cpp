@@ -167,9 +167,30 @@ class SceneParser {
   }
 
   void parse_solvers(const json& value, Scene& scene) const {
-    const ObjectReader reader(value, "solvers", file_, {"wcsph", "ip"});
+    const ObjectReader reader(value, "solvers", file_, {"wcsph", "ip", "dfsph"});
     if (const json* wcsph = reader.find("wcsph")) parse_wcsph(*wcsph, scene.wcsph);
     if (const json* ip = reader.find("ip")) parse_ip(*ip, scene.ip);
+    if (const json* dfsph = reader.find("dfsph")) parse_dfsph(*dfsph, scene.dfsph);
+  }
+
+  void parse_dfsph(const json& value, DfsphSettings& settings) const {
+    const ObjectReader reader(
+        value, "solvers.dfsph", file_,
+        {"cfl", "max_dt", "max_density_error", "max_divergence_error", "min_iterations",
+         "max_iterations", "max_divergence_iterations", "divergence_solver", "warm_start",
+         "xsph", "artificial_viscosity", "sound_speed"});
+    reader.number("cfl", settings.cfl, Bound::positive);
+    reader.number("max_dt", settings.max_dt, Bound::non_negative);
+    reader.number("max_density_error", settings.max_density_error, Bound::positive);
+    reader.number("max_divergence_error", settings.max_divergence_error, Bound::positive);
+    reader.integer("min_iterations", settings.min_iterations, 0);
+    reader.integer("max_iterations", settings.max_iterations, 1);
+    reader.integer("max_divergence_iterations", settings.max_divergence_iterations, 1);
+    reader.boolean("divergence_solver", settings.divergence_solver);
+    reader.boolean("warm_start", settings.warm_start);
+    reader.number("xsph", settings.xsph, Bound::non_negative);
+    reader.number("artificial_viscosity", settings.artificial_viscosity, Bound::non_negative);
+    reader.number("sound_speed", settings.sound_speed, Bound::non_negative);
   }
 
   void parse_wcsph(const json& value, WcsphSettings& settings) const {

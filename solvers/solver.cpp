@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "solvers/dfsph/dfsph_solver.hpp"
 #include "solvers/ip/ip_solver.hpp"
 #include "solvers/wcsph/wcsph_solver.hpp"
 
@@ -20,6 +21,7 @@ const std::vector<std::pair<std::string, Factory<Dim>>>& registry() {
   static const std::vector<std::pair<std::string, Factory<Dim>>> entries = {
       {"ip", [](World<Dim>& w, const Scene& s, double dt) { return make_ip_solver<Dim>(w, s, dt); }},
       {"wcsph", [](World<Dim>& w, const Scene& s, double dt) { return make_wcsph_solver<Dim>(w, s, dt); }},
+      {"dfsph", [](World<Dim>& w, const Scene& s, double dt) { return make_dfsph_solver<Dim>(w, s, dt); }},
   };
   return entries;
 }

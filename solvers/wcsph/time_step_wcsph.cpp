@@ -3,16 +3,16 @@
 #include <cmath>
 #include <limits>
 
+#include "solvers/sph_step/explicit_terms.hpp"
+
 namespace ipsph {
 
 template <int Dim>
 TimeStepWcsph<Dim>::TimeStepWcsph(World<Dim>& world, const WcsphSettings& settings)
-    : world_(world), settings_(settings) {
+    : world_(world), settings_(settings), neighborhood_(world) {
   sound_speed_ = settings.sound_speed > 0 ? settings.sound_speed
                                           : std::sqrt(world.bulk_modulus / world.rest_density);
   tait_stiffness_ = world.rest_density * sound_speed_ * sound_speed_ / gamma;
-  boundary_ = world.boundary;
-  if (boundary_.size() > 0) boundary_grid_.build(boundary_.position, world.support_radius());
   acceleration_.setZero(Dim, world.fluid.size());
 }
 
@@ -31,16 +31,8 @@ template <int Dim>
 void TimeStepWcsph<Dim>::compute_density_and_pressure(double t) {
   const Points<Dim>& x = world_.fluid.position;
   time_ = t;
-  if (world_.has_moving_colliders() && boundary_.size() > 0) {
-    world_.boundary_at(t, boundary_);
-    boundary_grid_.build(boundary_.position, world_.support_radius());
-  }
-  fluid_grid_.build(x, world_.support_radius());
-  fluid_neighbors_ = fluid_grid_.query(x, true);
-  const bool walls = boundary_.size() > 0;
-  if (walls) boundary_neighbors_ = boundary_grid_.query(x, false);
-  compute_density(world_.kernel, x, world_.fluid.mass, fluid_neighbors_, boundary_,
-                  walls ? &boundary_neighbors_ : nullptr, world_.rest_density, density_);
+  neighborhood_.update(world_, x, t);
+  neighborhood_.density(world_, x, density_);
   pressure_.resize(density_.size());
   const double rho0 = world_.rest_density;
   for (size_t i = 0; i < density_.size(); ++i)
@@ -67,10 +59,11 @@ WcsphStepStats TimeStepWcsph<Dim>::step(double t, double dt) {
   const Points<Dim>& x = fluid.position;
   const Points<Dim>& v = fluid.velocity;
   const double m = fluid.mass, rho0 = world_.rest_density;
-  const double smoothing = 0.5 * world_.support_radius();  // h = r_s / 2 for the AV terms
-  const double eps2 = 0.01 * smoothing * smoothing;
-  const double alpha = settings_.artificial_viscosity, nu = world_.viscosity;
+  const ViscousPairs<Dim> viscous(world_, settings_.artificial_viscosity, sound_speed_);
   const Kernel<Dim>& kernel = world_.kernel;
+  const NeighborList& fluid_neighbors = neighborhood_.fluid();
+  const NeighborList& boundary_neighbors = neighborhood_.boundary();
+  const BoundarySamples<Dim>& samples = neighborhood_.samples();
   const bool walls = world_.boundary.size() > 0;
   acceleration_.resize(Dim, n);
 
@@ -78,30 +71,24 @@ WcsphStepStats TimeStepWcsph<Dim>::step(double t, double dt) {
   for (int i = 0; i < n; ++i) {
     Vec<Dim> a = world_.gravity;
     const double pi_over_rho2 = pressure_[i] / (density_[i] * density_[i]);
-    fluid_neighbors_.for_each(i, [&](int j) {
+    fluid_neighbors.for_each(i, [&](int j) {
       const Vec<Dim> r = x.col(i) - x.col(j);
       const Vec<Dim> grad = kernel.gradient(r);
       double coefficient = pi_over_rho2 + pressure_[j] / (density_[j] * density_[j]);
       const double vr = (v.col(i) - v.col(j)).dot(r);
       const double r2 = r.squaredNorm();
-      if (alpha > 0 && vr < 0) {
-        const double mu = smoothing * vr / (r2 + eps2);
-        coefficient += -alpha * sound_speed_ * mu / (0.5 * (density_[i] + density_[j]));
-      }
+      coefficient += viscous.artificial(vr, r2, 0.5 * (density_[i] + density_[j]));
       a -= m * coefficient * grad;
-      if (nu > 0) a += m * 2.0 * (Dim + 2) * nu / density_[j] * vr / (r2 + eps2) * grad;
+      if (viscous.nu > 0) a += viscous.laminar(density_[j], vr, r2, grad);
     });
     if (walls) {
-      boundary_neighbors_.for_each(i, [&](int b) {
-        const Vec<Dim> r = x.col(i) - boundary_.position.col(b);
+      boundary_neighbors.for_each(i, [&](int b) {
+        const Vec<Dim> r = x.col(i) - samples.position.col(b);
         const Vec<Dim> grad = kernel.gradient(r);
         double coefficient = 2.0 * pi_over_rho2;
-        const double vr = (v.col(i) - world_.colliders[boundary_.collider[b]].velocity).dot(r);
-        if (alpha > 0 && vr < 0) {
-          const double mu = smoothing * vr / (r.squaredNorm() + eps2);
-          coefficient += -alpha * sound_speed_ * mu / density_[i];
-        }
-        a -= rho0 * boundary_.volume[b] * coefficient * grad;
+        const double vr = (v.col(i) - world_.colliders[samples.collider[b]].velocity).dot(r);
+        coefficient += viscous.artificial(vr, r.squaredNorm(), density_[i]);
+        a -= rho0 * samples.volume[b] * coefficient * grad;
       });
     }
     acceleration_.col(i) = a;
@@ -109,26 +96,12 @@ WcsphStepStats TimeStepWcsph<Dim>::step(double t, double dt) {
 
   // Symplectic Euler: v^{n+1} = v^n + dt a(x^n, v^n), x^{n+1} = x^n + dt v^{n+1}.
   fluid.velocity += dt * acceleration_;
-  if (settings_.xsph > 0) {
-    Points<Dim> smoothed = fluid.velocity;
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-      Vec<Dim> correction = Vec<Dim>::Zero();
-      fluid_neighbors_.for_each(i, [&](int j) {
-        correction += m / (0.5 * (density_[i] + density_[j])) *
-                      (fluid.velocity.col(j) - fluid.velocity.col(i)) *
-                      kernel.value(x.col(i) - x.col(j));
-      });
-      smoothed.col(i) += settings_.xsph * correction;
-    }
-    fluid.position += dt * smoothed;
-  } else {
-    fluid.position += dt * fluid.velocity;
-  }
+  advance_positions(world_, fluid_neighbors, density_, settings_.xsph, dt);
   max_acceleration_ = n > 0 ? acceleration_.colwise().norm().maxCoeff() : 0.0;
-  stats.finite = fluid.position.allFinite() && fluid.velocity.allFinite();
-  stats.max_speed = n > 0 && stats.finite ? fluid.velocity.colwise().norm().maxCoeff() : 0.0;
-  if (stats.finite) stats.penetrations = count_penetrations(world_, fluid.position, t + dt);
+  const StepEnd end = end_of_step(world_, t + dt);
+  stats.finite = end.finite;
+  stats.max_speed = end.max_speed;
+  stats.penetrations = end.penetrations;
   time_ = t + dt;  // evaluate() sees the state at the end of the step
   return stats;
 }

@@ -12,8 +12,7 @@
 #include <vector>
 
 #include "scenes/scene.hpp"  // WcsphSettings: the scene's section solvers.wcsph
-#include "sph/density.hpp"
-#include "sph/neighbor_search.hpp"
+#include "solvers/sph_step/neighborhood.hpp"
 #include "sph/world.hpp"
 
 namespace ipsph {
@@ -52,10 +51,8 @@ class TimeStepWcsph {
   World<Dim>& world_;
   WcsphSettings settings_;
   double sound_speed_ = 0, tait_stiffness_ = 0;
-  CellGrid<Dim> fluid_grid_, boundary_grid_;
-  NeighborList fluid_neighbors_, boundary_neighbors_;
+  Neighborhood<Dim> neighborhood_;
   std::vector<double> density_, pressure_;
-  BoundarySamples<Dim> boundary_;  // the samples where they are now (they move with colliders)
   double time_ = 0;
   Points<Dim> acceleration_;
   double max_acceleration_ = 0;

@@ -1,0 +1,405 @@
+#include "solvers/dfsph/time_step_dfsph.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <unordered_map>
+#include <utility>
+
+#include "solvers/sph_step/explicit_terms.hpp"
+
+namespace ipsph {
+
+namespace {
+// A sample pushes with twice the particle's own stiffness: the pair form of WCSPH, the sample
+// mirroring kappa_i (Akinci et al. 2012 use it once, as the reference implementation does; with
+// that the dam break's front ran through the far wall: 47 000 particle-steps outside against
+// 1 200, docs/solver.md).
+constexpr double wall_factor = 2.0;
+
+/// Points of the lattice s Z^Dim other than 0 within the support radius: the neighbour count
+/// of a particle inside the initial block (8 in 2D and 26 in 3D at r_s = 2 s).
+template <int Dim>
+int lattice_neighbors(double support_over_spacing) {
+  const int reach = static_cast<int>(std::ceil(support_over_spacing));
+  const double r2 = support_over_spacing * support_over_spacing;
+  int count = 0;
+  const int side = 2 * reach + 1;
+  const int total = Dim == 2 ? side * side : side * side * side;
+  for (int code = 0; code < total; ++code) {
+    int rest = code, squared = 0;
+    for (int d = 0; d < Dim; ++d) {
+      const int k = rest % side - reach;
+      rest /= side;
+      squared += k * k;
+    }
+    if (squared > 0 && squared < r2) ++count;
+  }
+  return count;
+}
+
+}  // namespace
+
+template <int Dim>
+TimeStepDfsph<Dim>::TimeStepDfsph(World<Dim>& world, const DfsphSettings& settings, double step_cap)
+    : world_(world),
+      settings_(settings),
+      max_dt_(settings.max_dt > 0 ? settings.max_dt : step_cap),
+      first_(world),
+      second_(world) {
+  sound_speed_ = settings.sound_speed > 0 ? settings.sound_speed
+                                          : std::sqrt(world.bulk_modulus / world.rest_density);
+  // A particle with fewer than about three quarters of a full neighbourhood sits at the free
+  // surface, where a positive velocity divergence is the fluid spreading, not compressing
+  // (the reference implementation's 20 of 26 in 3D).
+  const int full = lattice_neighbors<Dim>(world.support_radius() / world.spacing);
+  deficient_below_ = static_cast<int>(std::ceil(0.75 * full));
+  const int n = world.fluid.size();
+  ids_ = world.fluid.id;
+  kappa_.assign(n, 0.0);
+  kappa_divergence_.assign(n, 0.0);
+  pressure_warm_.assign(n, 0.0);
+  impulse_.assign(n, 0.0);
+  acceleration_.resize(Dim, n);
+  acceleration_.colwise() = world.gravity;
+  last_dt_ = max_dt_;
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::follow_reordering() {
+  const std::vector<int>& ids = world_.fluid.id;
+  if (ids == ids_) return;
+  std::unordered_map<int, int> old_index;
+  for (int k = 0; k < static_cast<int>(ids_.size()); ++k) old_index[ids_[k]] = k;
+  const std::vector<double> kappa = kappa_, kappa_divergence = kappa_divergence_;
+  const std::vector<double> pressure_warm = pressure_warm_, impulse = impulse_;
+  const Points<Dim> acceleration = acceleration_;
+  for (int i = 0; i < static_cast<int>(ids.size()); ++i) {
+    const int k = old_index.at(ids[i]);
+    kappa_[i] = kappa[k];
+    kappa_divergence_[i] = kappa_divergence[k];
+    pressure_warm_[i] = pressure_warm[k];
+    impulse_[i] = impulse[k];
+    acceleration_.col(i) = acceleration.col(k);
+  }
+  ids_ = ids;
+  prepared_ = false;
+}
+
+template <int Dim>
+double TimeStepDfsph<Dim>::stable_dt() {
+  follow_reordering();
+  const Points<Dim>& v = world_.fluid.velocity;
+  double speed2 = 0;
+  for (int i = 0; i < v.cols(); ++i)
+    speed2 = std::max(speed2, (v.col(i) + last_dt_ * acceleration_.col(i)).squaredNorm());
+  const double dt = speed2 > 0 ? settings_.cfl * world_.spacing / std::sqrt(speed2)
+                               : std::numeric_limits<double>::infinity();
+  return std::min(dt, max_dt_);
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::prepare(double t) {
+  const Points<Dim>& x = world_.fluid.position;
+  const bool reusable =
+      prepared_ && prepared_position_.cols() == x.cols() && prepared_position_ == x;
+  if (!reusable) {
+    now_->update(world_, x, t);
+    now_->density(world_, x, density_);
+  }
+  prepared_ = false;
+  compute_factors();
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::compute_factors() {
+  const Points<Dim>& x = world_.fluid.position;
+  const NeighborList& fluid = now_->fluid();
+  const NeighborList& boundary = now_->boundary();
+  const BoundarySamples<Dim>& samples = now_->samples();
+  const bool walls = now_->has_walls();
+  const double volume = world_.fluid.rest_volume;
+  const double floor = 1e-6 / (world_.spacing * world_.spacing);
+  const int n = world_.fluid.size();
+  fluid_gradient_.resize(fluid.index.size());
+  boundary_gradient_.resize(walls ? boundary.index.size() : 0);
+  boundary_velocity_.resize(boundary_gradient_.size());
+  alpha_.resize(n);
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    Vec<Dim> g_fluid = Vec<Dim>::Zero(), g_boundary = Vec<Dim>::Zero();
+    double pair_sum = 0;
+    for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k) {
+      const Vec<Dim> g = volume * world_.kernel.gradient(x.col(i) - x.col(fluid.index[k]));
+      fluid_gradient_[k] = g;
+      g_fluid += g;
+      pair_sum += g.squaredNorm();
+    }
+    if (walls) {
+      for (int k = boundary.offset[i]; k < boundary.offset[i + 1]; ++k) {
+        const int b = boundary.index[k];
+        const Vec<Dim> g =
+            samples.volume[b] * world_.kernel.gradient(x.col(i) - samples.position.col(b));
+        boundary_gradient_[k] = g;
+        boundary_velocity_[k] = world_.colliders[samples.collider[b]].velocity;
+        g_boundary += g;
+      }
+    }
+    const double diagonal =
+        (g_fluid + wall_factor * g_boundary).dot(g_fluid + g_boundary) + pair_sum;
+    alpha_[i] = diagonal > floor ? 1.0 / diagonal : 0.0;
+  }
+}
+
+template <int Dim>
+double TimeStepDfsph<Dim>::residuals(Solve solve, double dt, std::vector<double>& residual) const {
+  const Points<Dim>& v = world_.fluid.velocity;
+  const NeighborList& fluid = now_->fluid();
+  const NeighborList& boundary = now_->boundary();
+  const bool walls = now_->has_walls();
+  const double rho0 = world_.rest_density;
+  const int n = world_.fluid.size();
+  residual.resize(n);
+  std::vector<double> error(n);
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    // D rho_i / Dt / rho0 = sum_j V_j (v_i - v_j) . grad W_ij + sum_b V_b (v_i - v_b) . grad W_ib
+    double rate = 0;
+    int neighbors = fluid.count(i);
+    for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k)
+      rate += (v.col(i) - v.col(fluid.index[k])).dot(fluid_gradient_[k]);
+    if (walls) {
+      neighbors += boundary.count(i);
+      for (int k = boundary.offset[i]; k < boundary.offset[i + 1]; ++k)
+        rate += (v.col(i) - boundary_velocity_[k]).dot(boundary_gradient_[k]);
+    }
+    if (solve == Solve::density) {
+      residual[i] = density_[i] / rho0 + dt * rate - 1.0 + density_offset_[i];
+      error[i] = std::max(residual[i], 0.0);
+    } else {
+      residual[i] = neighbors < deficient_below_ ? 0.0 : rate;
+      error[i] = std::max(residual[i], 0.0) * dt;
+    }
+  }
+  double sum = 0;  // in index order: the same on any thread count
+  for (double e : error) sum += e;
+  return n > 0 ? sum / n : 0.0;
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::apply(const std::vector<double>& delta_kappa, double dt) {
+  Points<Dim>& v = world_.fluid.velocity;
+  const NeighborList& fluid = now_->fluid();
+  const NeighborList& boundary = now_->boundary();
+  const bool walls = now_->has_walls();
+  const int n = world_.fluid.size();
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    const double own = delta_kappa[i];
+    Vec<Dim> change = Vec<Dim>::Zero();
+    for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k)
+      change += (own + delta_kappa[fluid.index[k]]) * fluid_gradient_[k];
+    if (walls && own != 0)
+      for (int k = boundary.offset[i]; k < boundary.offset[i + 1]; ++k)
+        change += wall_factor * own * boundary_gradient_[k];
+    v.col(i) -= dt * change;
+  }
+}
+
+template <int Dim>
+std::vector<double> TimeStepDfsph<Dim>::warm_started(Solve solve, double dt,
+                                                     const std::vector<double>& stored,
+                                                     double factor) {
+  std::vector<double> kappa(world_.fluid.size(), 0.0);
+  if (!settings_.warm_start) return kappa;
+  std::vector<double> residual;
+  residuals(solve, dt, residual);
+  // Only where the particle is being compressed now: elsewhere the old stiffness would push
+  // apart particles that are already separating.
+  for (size_t i = 0; i < kappa.size(); ++i) kappa[i] = residual[i] > 0 ? factor * stored[i] : 0.0;
+  apply(kappa, dt);
+  return kappa;
+}
+
+template <int Dim>
+int TimeStepDfsph<Dim>::iterate(Solve solve, double dt, std::vector<double>& kappa,
+                                double tolerance, int min_iterations, int max_iterations,
+                                double& error, bool& cap_hit) {
+  // kappa increment max(r_i, 0) alpha_i / h^2 (density: r = rho*/rho0 - 1) or
+  // max(r_i, 0) alpha_i / h (divergence: r = D rho/Dt / rho0). Only compression is corrected,
+  // so kappa grows monotonically within a solve: a projected update that may also lower kappa
+  // diverged on the dam break (the free-surface rows drive it).
+  const double scale = solve == Solve::density ? dt * dt : dt;
+  const int n = world_.fluid.size();
+  std::vector<double> residual, delta(n);
+  error = residuals(solve, dt, residual);
+  int iterations = 0;
+  while ((error > tolerance || iterations < min_iterations) && iterations < max_iterations) {
+    for (int i = 0; i < n; ++i) {
+      delta[i] = std::max(residual[i], 0.0) * alpha_[i] / scale;
+      kappa[i] += delta[i];
+    }
+    apply(delta, dt);
+    error = residuals(solve, dt, residual);
+    ++iterations;
+  }
+  cap_hit = error > tolerance;
+  return iterations;
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::add_non_pressure(double dt) {
+  const Points<Dim>& x = world_.fluid.position;
+  Points<Dim>& v = world_.fluid.velocity;
+  const ViscousPairs<Dim> viscous(world_, settings_.artificial_viscosity, sound_speed_);
+  const bool viscosity = viscous.alpha > 0 || viscous.nu > 0;
+  const NeighborList& fluid = now_->fluid();
+  const NeighborList& boundary = now_->boundary();
+  const bool walls = now_->has_walls();
+  const double volume = world_.fluid.rest_volume, m = world_.fluid.mass;
+  const BoundarySamples<Dim>& samples = now_->samples();
+  const int n = world_.fluid.size();
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    Vec<Dim> a = world_.gravity;
+    for (int k = fluid.offset[i]; viscosity && k < fluid.offset[i + 1]; ++k) {
+      const int j = fluid.index[k];
+      const Vec<Dim> grad_w = fluid_gradient_[k] / volume, between = x.col(i) - x.col(j);
+      const double approach = (v.col(i) - v.col(j)).dot(between), d2 = between.squaredNorm();
+      a -= m * viscous.artificial(approach, d2, 0.5 * (density_[i] + density_[j])) * grad_w;
+      if (viscous.nu > 0) a += viscous.laminar(density_[j], approach, d2, grad_w);
+    }
+    for (int k = boundary.offset[i]; walls && viscous.alpha > 0 && k < boundary.offset[i + 1];
+         ++k) {
+      const int b = boundary.index[k];
+      const Vec<Dim> between = x.col(i) - samples.position.col(b);
+      const double approach = (v.col(i) - boundary_velocity_[k]).dot(between);
+      // boundary_gradient_ holds V_b grad W: the AV force rho0 V_b Pi grad W
+      a -= world_.rest_density * viscous.artificial(approach, between.squaredNorm(), density_[i]) *
+           boundary_gradient_[k];
+    }
+    acceleration_.col(i) = a;
+  }
+  v += dt * acceleration_;
+}
+
+template <int Dim>
+DfsphStepStats TimeStepDfsph<Dim>::step(double t, double dt) {
+  follow_reordering();
+  prepare(t);
+  DfsphStepStats stats;
+  const int n = world_.fluid.size();
+  if (settings_.divergence_solver) {
+    // kappa_v h is stored; the reference implementation warm-starts with half of it.
+    std::vector<double> kappa = warm_started(Solve::divergence, dt, kappa_divergence_, 0.5 / dt);
+    const std::vector<double> warm = kappa;
+    stats.divergence_iterations = iterate(
+        Solve::divergence, dt, kappa, settings_.max_divergence_error, 1,
+        settings_.max_divergence_iterations, stats.divergence_error, stats.divergence_cap_hit);
+    for (int i = 0; i < n; ++i) {
+      kappa_divergence_[i] = (kappa[i] - warm[i]) * dt;
+      impulse_[i] += kappa[i] * dt;
+    }
+  }
+  add_non_pressure(dt);
+  density_offset_.assign(n, 0.0);
+  kappa_ = warm_started(Solve::density, dt, pressure_warm_, 1.0);
+  const std::vector<double> warm = kappa_;
+  stats.pressure_iterations =
+      iterate(Solve::density, dt, kappa_, settings_.max_density_error, settings_.min_iterations,
+              settings_.max_iterations, stats.predicted_density_error, stats.pressure_cap_hit);
+  move_and_check(t, dt, stats);
+  for (int i = 0; i < n; ++i) {
+    pressure_warm_[i] = kappa_[i] - warm[i];
+    impulse_[i] += kappa_[i] * dt;
+  }
+  impulse_time_ += dt;
+  last_dt_ = dt;
+  time_ = t + dt;
+  return stats;
+}
+
+template <int Dim>
+bool TimeStepDfsph<Dim>::move(double t, double dt, DfsphStepStats& stats) {
+  advance_positions(world_, now_->fluid(), density_, settings_.xsph, dt);
+  const StepEnd end = end_of_step(world_, t + dt);
+  stats.finite = end.finite;
+  stats.max_speed = end.max_speed;
+  stats.penetrations = end.penetrations;
+  if (!end.finite) return false;
+  const Points<Dim>& x = world_.fluid.position;
+  next_->update(world_, x, t + dt);
+  next_->density(world_, x, next_density_);
+  density_error(next_density_, world_.rest_density, stats.max_density_error,
+                stats.mean_density_error);
+  return true;
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::move_and_check(double t, double dt, DfsphStepStats& stats) {
+  // The solve predicts rho* to first order in h; the step checks the density of the positions
+  // it reaches. Where their mean compression is above the tolerance, the difference to the
+  // prediction becomes an offset of the residual and the solve continues from x^n (a defect
+  // correction, one neighbour search per round). A round that leaves the mean compression
+  // higher than before (steps too large for the linearisation) is undone and ends the step.
+  const Points<Dim> start = world_.fluid.position;
+  const double rho0 = world_.rest_density, tolerance = settings_.max_density_error;
+  const int n = world_.fluid.size();
+  if (!move(t, dt, stats)) return;
+  while (stats.mean_density_error > tolerance &&
+         stats.pressure_iterations < settings_.max_iterations) {
+    const DfsphStepStats before = stats;
+    const Points<Dim> velocity = world_.fluid.velocity, reached = world_.fluid.position;
+    const std::vector<double> kappa = kappa_;
+    std::vector<double> residual;
+    residuals(Solve::density, dt, residual);
+    for (int i = 0; i < n; ++i) density_offset_[i] += next_density_[i] / rho0 - 1.0 - residual[i];
+    world_.fluid.position = start;
+    stats.pressure_iterations += iterate(Solve::density, dt, kappa_, tolerance, 1,
+                                         settings_.max_iterations - stats.pressure_iterations,
+                                         stats.predicted_density_error, stats.pressure_cap_hit);
+    ++stats.density_corrections;
+    if (move(t, dt, stats) && stats.mean_density_error < before.mean_density_error) continue;
+    world_.fluid.velocity = velocity;
+    world_.fluid.position = reached;
+    kappa_ = kappa;
+    const int iterations = stats.pressure_iterations, corrections = stats.density_corrections;
+    next_->update(world_, reached, t + dt);
+    next_->density(world_, reached, next_density_);
+    stats = before;
+    stats.pressure_iterations = iterations;
+    stats.density_corrections = corrections;
+    break;
+  }
+  stats.pressure_cap_hit = stats.mean_density_error > tolerance;
+  // The next step starts from these positions: keep their lists and densities.
+  std::swap(now_, next_);
+  density_.swap(next_density_);
+  prepared_position_ = world_.fluid.position;
+  prepared_ = true;
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::evaluate(std::vector<double>& density, std::vector<double>& pressure) {
+  follow_reordering();
+  const Points<Dim>& x = world_.fluid.position;
+  if (!(prepared_ && prepared_position_.cols() == x.cols() && prepared_position_ == x)) {
+    now_->update(world_, x, time_);
+    now_->density(world_, x, density_);
+    prepared_position_ = x;
+    prepared_ = true;
+  }
+  density = density_;
+  // The mean stiffness since the last call (both solves: each applies a pressure impulse).
+  pressure.resize(density.size());
+  const double span = impulse_time_ > 0 ? impulse_time_ : 1.0;
+  for (size_t i = 0; i < density.size(); ++i)
+    pressure[i] = density[i] * density[i] * (impulse_[i] / span) / world_.rest_density;
+  std::fill(impulse_.begin(), impulse_.end(), 0.0);
+  impulse_time_ = 0;
+}
+
+template class TimeStepDfsph<2>;
+template class TimeStepDfsph<3>;
+
+}  // namespace ipsph

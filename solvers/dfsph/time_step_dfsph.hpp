@@ -1,0 +1,112 @@
+#pragma once
+// Divergence-free SPH (DFSPH): Bender & Koschier, "Divergence-free smoothed particle
+// hydrodynamics", SCA 2015, and "Divergence-free SPH for incompressible and viscous fluids",
+// IEEE TVCG 23(3), 2017; the reference implementation is SPlisHSPlasH's TimeStepDFSPH.
+//
+// A step from x^n, v^n (docs/solver.md, section DFSPH):
+//  1. neighbours and densities rho_i at x^n, and the factors alpha_i below;
+//  2. divergence solve: v is corrected until the mean predicted compression rate
+//     max(D rho_i / Dt, 0) / rho0 times h is below max_divergence_error;
+//  3. non-pressure forces (gravity, Monaghan's artificial and Morris's laminar viscosity, the
+//     terms WCSPH uses), v* = v + h a;
+//  4. constant-density solve: v* is corrected until the mean predicted compression
+//     max(rho*_i / rho0 - 1, 0), rho*_i = rho_i + h D rho_i / Dt, is below max_density_error;
+//  5. x^{n+1} = x^n + h v^{n+1} (optionally XSPH-smoothed).
+// Both solves are Jacobi iterations on a per-particle stiffness kappa_i >= 0 that only add
+// where a particle is predicted compressed, warm-started with what the previous step's
+// iterations added (as the reference implementation does). The pressure acceleration is symmetric,
+//   a_i = - sum_j V_j (kappa_i + kappa_j) grad W_ij - sum_b V_b 2 kappa_i grad W_ib,
+// V = m / rho0, the boundary samples (Akinci et al. 2012) in WCSPH's pair form: a sample
+// mirrors the particle's own kappa (time_step_dfsph.cpp says why). kappa_i = rho0 p_i /
+// rho_i^2; the pressure reported is p_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over
+// the steps since the last report of both solves' kappa (each is a pressure impulse: the mean
+// is what balances gravity in a still tank, where one step's kappa swings with the warm start).
+// alpha_i is the exact diagonal of that Jacobi system, samples included:
+//   1 / alpha_i = (g_f + 2 g_b) . (g_f + g_b) + sum_j |V_j grad W_ij|^2,
+//   g_f = sum_j V_j grad W_ij, g_b = sum_b V_b grad W_ib.
+
+#include <vector>
+
+#include "scenes/scene.hpp"  // DfsphSettings: the scene's section solvers.dfsph
+#include "solvers/sph_step/neighborhood.hpp"
+#include "sph/world.hpp"
+
+namespace ipsph {
+
+struct DfsphStepStats {
+  double max_density_error = 0;  // compression of the positions after the step (recomputed)
+  double mean_density_error = 0;
+  double predicted_density_error = 0;  // where the constant-density solve stopped
+  double divergence_error = 0;         // where the divergence solve stopped
+  int pressure_iterations = 0, divergence_iterations = 0;
+  bool pressure_cap_hit = false, divergence_cap_hit = false;
+  int density_corrections = 0;  // re-solves after the density check of the new positions
+  double max_speed = 0;         // after the step
+  int penetrations = 0;         // particles outside a collider after the step
+  bool finite = true;
+};
+
+template <int Dim>
+class TimeStepDfsph {
+ public:
+  /// step_cap bounds the step where the CFL condition does not (the scene's output interval).
+  TimeStepDfsph(World<Dim>& world, const DfsphSettings& settings, double step_cap);
+
+  /// h = cfl s / max_i |v_i + h' a_i| (a: the last step's non-pressure acceleration, h' its
+  /// step), at most max_dt.
+  double stable_dt();
+
+  /// Advances the world by dt from simulated time t (colliders at t + dt at the end).
+  DfsphStepStats step(double t, double dt);
+
+  /// Density of the current state and the mean pressure since the previous call (see above).
+  void evaluate(std::vector<double>& density, std::vector<double>& pressure);
+
+  double sound_speed() const { return sound_speed_; }
+
+ private:
+  /// Which of the two solves an iteration serves.
+  enum class Solve { divergence, density };
+
+  void prepare(double t);
+  void compute_factors();
+  void follow_reordering();
+  double residuals(Solve solve, double dt, std::vector<double>& residual) const;
+  std::vector<double> warm_started(Solve solve, double dt, const std::vector<double>& stored,
+                                   double factor);
+  int iterate(Solve solve, double dt, std::vector<double>& kappa, double tolerance,
+              int min_iterations, int max_iterations, double& error, bool& cap_hit);
+  void apply(const std::vector<double>& delta_kappa, double dt);
+  void add_non_pressure(double dt);
+  bool move(double t, double dt, DfsphStepStats& stats);
+  void move_and_check(double t, double dt, DfsphStepStats& stats);
+
+  World<Dim>& world_;
+  DfsphSettings settings_;
+  double max_dt_ = 0, sound_speed_ = 0;
+  // The lists of the step's start (now_) and of the positions it reaches (next_).
+  Neighborhood<Dim> first_, second_;
+  Neighborhood<Dim>* now_ = &first_;
+  Neighborhood<Dim>* next_ = &second_;
+  int deficient_below_ = 0;  // fewer neighbours: no divergence correction (free surface)
+  // The neighbour lists and densities of the positions after the last step, reused by the
+  // next step when it starts from them.
+  Points<Dim> prepared_position_;
+  bool prepared_ = false;
+  std::vector<double> density_, next_density_;
+  std::vector<double> density_offset_;  // rho(x^{n+1}) - rho*, from the step's checks
+  std::vector<Vec<Dim>> fluid_gradient_, boundary_gradient_;  // V grad W per neighbour pair
+  std::vector<Vec<Dim>> boundary_velocity_;                   // per fluid-sample pair
+  std::vector<double> alpha_;
+  // Per particle, in the order of `ids_` (the run loop may reorder the particles).
+  std::vector<int> ids_;
+  std::vector<double> kappa_;             // of the last constant-density solve, in full
+  std::vector<double> pressure_warm_;     // what its iterations added: the next warm start
+  std::vector<double> kappa_divergence_;  // what the divergence iterations added, times h
+  Points<Dim> acceleration_;              // non-pressure, for the CFL estimate
+  std::vector<double> impulse_;  // sum over the steps since evaluate() of (kappa + kappa_v) h
+  double impulse_time_ = 0;
+  double last_dt_ = 0, time_ = 0;
+};
+
+}  // namespace ipsph
