@@ -1,10 +1,12 @@
-// ipsph: the command-line tool. Subcommands: run (one scene, one solver), compare (sweep).
+// ipsph: the command-line tool. Subcommands: run (one scene, one solver), compare (sweep),
+// render (a run's frames to PNGs and an MP4).
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 
 #include "app/compare.hpp"
+#include "app/render.hpp"
 #include "app/run.hpp"
 #include "scenes/scene_parser.hpp"
 #include "solvers/solver.hpp"
@@ -45,7 +47,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   run_cmd->add_option("--out", run.out_dir, "Output folder")->capture_default_str();
   run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)");
-  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH default: CFL)");
+  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH, DFSPH default: CFL)");
   run_cmd->add_option("--set", run.overrides, "Override a scene field: path=value (repeatable)");
   run_cmd->add_option("--threads", run.threads, "OpenMP threads (default: all cores)");
   run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds");
@@ -82,6 +84,19 @@ int main(int argc, char** argv) {
   compare_cmd->add_flag("--no-plot", [&](int64_t) { compare.plot = false; }, "Do not write compare.png");
   compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
 
+  ipsph::RenderOptions render;
+  CLI::App* render_cmd = app.add_subcommand(
+      "render", "Draw a finished run's frames (particles coloured by pressure or compression, "
+                "walls drawn; 3D as an x-y projection) to OUT/render/*.png and optionally an MP4");
+  render_cmd->add_option("out", render.run_dir, "Output folder of a run (with frames)")->required();
+  render_cmd->add_option("--mp4", render.mp4, "Also write this MP4 (needs ffmpeg)");
+  render_cmd->add_option("--png-every", render.png_every, "Draw every N-th frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  render_cmd->add_option("--field", render.field, "Colour by: pressure or compression")
+      ->check(CLI::IsMember({"pressure", "compression"}))
+      ->capture_default_str();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -90,6 +105,12 @@ int main(int argc, char** argv) {
   try {
     if (*run_cmd) return run_command(run);
     if (*compare_cmd) return ipsph::run_compare(compare);
+    if (*render_cmd) {
+      const int pngs = ipsph::run_render(render);
+      std::printf("render: %d PNGs in %s/render%s%s\n", pngs, render.run_dir.c_str(),
+                  render.mp4.empty() ? "" : ", MP4 ", render.mp4.c_str());
+      return 0;
+    }
   } catch (const ipsph::SceneError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return ipsph::exit_bad_input;
