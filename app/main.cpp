@@ -29,6 +29,29 @@ int run_command(const ipsph::RunOptions& options) {
   return outcome.exit_code;
 }
 
+/// `ipsph render OUT [--mp4 FILE] [--png-every N] [--field pressure|compression]`.
+CLI::App* add_render_command(CLI::App& app, ipsph::RenderOptions& render) {
+  CLI::App* render_cmd = app.add_subcommand(
+      "render", "Draw a finished run's frames (particles coloured by pressure or compression, "
+                "walls drawn; 3D as an x-y projection) to OUT/render/*.png and optionally an MP4");
+  render_cmd->add_option("out", render.run_dir, "Output folder of a run (with frames)")->required();
+  render_cmd->add_option("--mp4", render.mp4, "Also write this MP4 (needs ffmpeg)");
+  render_cmd->add_option("--png-every", render.png_every, "Draw every N-th frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  render_cmd->add_option("--field", render.field, "Colour by: pressure or compression")
+      ->check(CLI::IsMember({"pressure", "compression"}))
+      ->capture_default_str();
+  return render_cmd;
+}
+
+int render_command(const ipsph::RenderOptions& render) {
+  const int pngs = ipsph::run_render(render);
+  std::printf("render: %d PNGs in %s/render%s%s\n", pngs, render.run_dir.c_str(),
+              render.mp4.empty() ? "" : ", MP4 ", render.mp4.c_str());
+  return ipsph::exit_ok;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -85,17 +108,7 @@ int main(int argc, char** argv) {
   compare_cmd->add_flag("--quiet", compare.quiet, "No progress on stderr, no final table on stdout");
 
   ipsph::RenderOptions render;
-  CLI::App* render_cmd = app.add_subcommand(
-      "render", "Draw a finished run's frames (particles coloured by pressure or compression, "
-                "walls drawn; 3D as an x-y projection) to OUT/render/*.png and optionally an MP4");
-  render_cmd->add_option("out", render.run_dir, "Output folder of a run (with frames)")->required();
-  render_cmd->add_option("--mp4", render.mp4, "Also write this MP4 (needs ffmpeg)");
-  render_cmd->add_option("--png-every", render.png_every, "Draw every N-th frame")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  render_cmd->add_option("--field", render.field, "Colour by: pressure or compression")
-      ->check(CLI::IsMember({"pressure", "compression"}))
-      ->capture_default_str();
+  CLI::App* render_cmd = add_render_command(app, render);
 
   try {
     app.parse(argc, argv);
@@ -105,12 +118,7 @@ int main(int argc, char** argv) {
   try {
     if (*run_cmd) return run_command(run);
     if (*compare_cmd) return ipsph::run_compare(compare);
-    if (*render_cmd) {
-      const int pngs = ipsph::run_render(render);
-      std::printf("render: %d PNGs in %s/render%s%s\n", pngs, render.run_dir.c_str(),
-                  render.mp4.empty() ? "" : ", MP4 ", render.mp4.c_str());
-      return 0;
-    }
+    if (*render_cmd) return render_command(render);
   } catch (const ipsph::SceneError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return ipsph::exit_bad_input;

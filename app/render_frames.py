@@ -81,6 +81,7 @@ def main():
     values = np.concatenate([field_values(f, field, settings["rest_density"]) for f in frames])
     vmax = float(np.percentile(values, 99.5)) if values.size else 1.0
     vmax = vmax if vmax > 0 else 1.0
+    vmin = min(0.0, float(np.percentile(values, 0.5))) if values.size else 0.0  # tension
     bounds = collider_bounds(settings["colliders"])
     points = np.concatenate([f["points"][:, :2] for f in frames])
     lo, hi = bounds if bounds else (points.min(axis=0), points.max(axis=0))
@@ -89,7 +90,8 @@ def main():
     os.makedirs(out_dir, exist_ok=True)
     aspect = (hi[1] - lo[1] + 2 * pad) / (hi[0] - lo[0] + 2 * pad)
     for k, ((t, _), frame) in enumerate(zip(series, frames)):
-        fig, ax = plt.subplots(figsize=(7.0, max(2.0, 6.0 * aspect) + 0.4), dpi=120)
+        width = 7.0 if aspect <= 1 else max(3.5, 7.0 / aspect)
+        fig, ax = plt.subplots(figsize=(width, min(7.0, max(2.0, 6.0 * aspect)) + 0.4), dpi=120)
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
         ax.set_aspect("equal")
@@ -97,7 +99,7 @@ def main():
         order = np.argsort(x[:, 2]) if settings["dimension"] == 3 else np.arange(len(x))
         sc = ax.scatter(x[order, 0], x[order, 1],
                         c=field_values(frame, field, settings["rest_density"])[order], s=1.0,
-                        cmap="viridis", vmin=0, vmax=vmax, linewidths=0)
+                        cmap="viridis", vmin=vmin, vmax=vmax, linewidths=0)
         draw_colliders(ax, settings["colliders"], t, lo, hi)
         view = " (x-y projection)" if settings["dimension"] == 3 else ""
         ax.set_title(f"{settings.get('title', '')}  t = {t:.3f} s{view}", fontsize=10)

@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "solvers/dfsph/time_step_dfsph.hpp"
+#include "solvers/sph_step/step_result.hpp"
 
 namespace ipsph {
 
@@ -46,20 +47,11 @@ class DfsphSolver : public Solver<Dim> {
   StepResult step(double t, double dt) override {
     const DfsphStepStats s = stepper_.step(t, dt);
     tally_.add(s);
-    StepResult r;
-    r.finite = s.finite;
-    r.max_density_error = s.max_density_error;
-    r.mean_density_error = s.mean_density_error;
-    r.max_speed = s.max_speed;
-    r.penetrations = s.penetrations;
+    StepResult r = step_result(s);
     r.extra = {static_cast<double>(s.pressure_iterations),
                static_cast<double>(s.divergence_iterations),
                dt > 0 ? s.max_speed * dt / world_.support_radius() : 0.0,
                s.pressure_cap_hit || s.divergence_cap_hit ? 1.0 : 0.0, s.predicted_density_error};
-    if (!s.finite) {
-      r.failed = true;
-      r.message = "non-finite particle state";
-    }
     return r;
   }
 

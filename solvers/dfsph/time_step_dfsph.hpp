@@ -28,22 +28,19 @@
 #include <vector>
 
 #include "scenes/scene.hpp"  // DfsphSettings: the scene's section solvers.dfsph
+#include "solvers/sph_step/explicit_terms.hpp"
 #include "solvers/sph_step/neighborhood.hpp"
 #include "sph/world.hpp"
 
 namespace ipsph {
 
-struct DfsphStepStats {
-  double max_density_error = 0;  // compression of the positions after the step (recomputed)
-  double mean_density_error = 0;
+/// The density errors are those of the positions after the step (recomputed from them).
+struct DfsphStepStats : ExplicitStepStats {
   double predicted_density_error = 0;  // where the constant-density solve stopped
   double divergence_error = 0;         // where the divergence solve stopped
   int pressure_iterations = 0, divergence_iterations = 0;
   bool pressure_cap_hit = false, divergence_cap_hit = false;
   int density_corrections = 0;  // re-solves after the density check of the new positions
-  double max_speed = 0;         // after the step
-  int penetrations = 0;         // particles outside a collider after the step
-  bool finite = true;
 };
 
 template <int Dim>

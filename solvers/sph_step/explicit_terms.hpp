@@ -70,6 +70,16 @@ void advance_positions(World<Dim>& world, const NeighborList& neighbors,
   fluid.position += dt * smoothed;
 }
 
+/// What an explicit solver's step reports to the run loop (each solver says of which state
+/// its density errors are).
+struct ExplicitStepStats {
+  double max_density_error = 0;  // compression rho / rho0 - 1 clamped at 0
+  double mean_density_error = 0;
+  double max_speed = 0;  // after the step
+  int penetrations = 0;  // particles outside a collider after the step
+  bool finite = true;
+};
+
 /// The state after a step: finite, the largest speed, particles outside a collider.
 struct StepEnd {
   bool finite = true;

@@ -12,18 +12,14 @@
 #include <vector>
 
 #include "scenes/scene.hpp"  // WcsphSettings: the scene's section solvers.wcsph
+#include "solvers/sph_step/explicit_terms.hpp"
 #include "solvers/sph_step/neighborhood.hpp"
 #include "sph/world.hpp"
 
 namespace ipsph {
 
-struct WcsphStepStats {
-  double max_density_error = 0;   // of the state the step started from
-  double mean_density_error = 0;
-  double max_speed = 0;           // after the step
-  int penetrations = 0;           // particles outside a collider after the step
-  bool finite = true;
-};
+/// The density errors are those of the state the step started from.
+using WcsphStepStats = ExplicitStepStats;
 
 template <int Dim>
 class TimeStepWcsph {

@@ -1,6 +1,7 @@
 // Adapter of the WCSPH time step (solvers/wcsph/time_step_wcsph.hpp) to the run loop.
 #include "solvers/wcsph/wcsph_solver.hpp"
 
+#include "solvers/sph_step/step_result.hpp"
 #include "solvers/wcsph/time_step_wcsph.hpp"
 
 namespace ipsph {
@@ -16,17 +17,9 @@ class WcsphSolver : public Solver<Dim> {
 
   StepResult step(double t, double dt) override {
     const WcsphStepStats s = stepper_.step(t, dt);
-    StepResult r;
-    r.finite = s.finite;
-    r.max_density_error = s.max_density_error;
-    r.mean_density_error = s.mean_density_error;
-    r.max_speed = s.max_speed;
-    r.penetrations = s.penetrations;
+    StepResult r = step_result(s);
     r.extra = {dt > 0 ? s.max_speed * dt / world_.support_radius() : 0.0};
-    if (!s.finite) {
-      r.failed = true;
-      r.message = "non-finite particle state";
-    } else if (s.max_density_error > settings_.max_density_error) {
+    if (s.finite && s.max_density_error > settings_.max_density_error) {
       r.failed = true;
       r.message = "density error " + std::to_string(s.max_density_error) +
                   " exceeds solvers.wcsph.max_density_error = " +
@@ -56,7 +49,8 @@ class WcsphSolver : public Solver<Dim> {
 };
 
 template <int Dim>
-std::unique_ptr<Solver<Dim>> make_wcsph_solver(World<Dim>& world, const Scene& scene, double fixed_dt) {
+std::unique_ptr<Solver<Dim>> make_wcsph_solver(World<Dim>& world, const Scene& scene,
+                                               double fixed_dt) {
   return std::make_unique<WcsphSolver<Dim>>(world, scene.wcsph, fixed_dt);
 }
 
