@@ -1,5 +1,5 @@
 // ipsph: the command-line tool. Subcommands: run (one scene, one solver), compare (sweep),
-// stress (the stability suite).
+// stress (the stability suite), render (a run's frames to PNGs and an MP4).
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -8,9 +8,11 @@
 #include "app/cli_checks.hpp"
 #include "app/compare.hpp"
 #include "app/compare_solvers.hpp"
+#include "app/render.hpp"
 #include "app/run.hpp"
 #include "app/stress.hpp"
 #include "scenes/scene_parser.hpp"
+#include "solvers/solver.hpp"
 
 namespace {
 
@@ -171,6 +173,29 @@ CLI::App* add_stress_command(CLI::App& app, ipsph::StressOptions& stress) {
   return stress_cmd;
 }
 
+/// `ipsph render OUT [--mp4 FILE] [--png-every N] [--field pressure|compression]`.
+CLI::App* add_render_command(CLI::App& app, ipsph::RenderOptions& render) {
+  CLI::App* render_cmd = app.add_subcommand(
+      "render", "Draw a finished run's frames (particles coloured by pressure or compression, "
+                "walls drawn; 3D as an x-y projection) to OUT/render/*.png and optionally an MP4");
+  render_cmd->add_option("out", render.run_dir, "Output folder of a run (with frames)")->required();
+  render_cmd->add_option("--mp4", render.mp4, "Also write this MP4 (needs ffmpeg)");
+  render_cmd->add_option("--png-every", render.png_every, "Draw every N-th frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  render_cmd->add_option("--field", render.field, "Colour by: pressure or compression")
+      ->check(CLI::IsMember({"pressure", "compression"}))
+      ->capture_default_str();
+  return render_cmd;
+}
+
+int render_command(const ipsph::RenderOptions& render) {
+  const int pngs = ipsph::run_render(render);
+  std::printf("render: %d PNGs in %s/render%s%s\n", pngs, render.run_dir.c_str(),
+              render.mp4.empty() ? "" : ", MP4 ", render.mp4.c_str());
+  return ipsph::exit_ok;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -182,12 +207,15 @@ int main(int argc, char** argv) {
   ipsph::SizeLimits limits;
   CLI::App* run_cmd = app.add_subcommand("run", "Run one scene with one solver");
   run_cmd->add_option("scene", run.scene_path, "Scene file (JSON, see docs/scenes.md)")->required();
-  run_cmd->add_option("--solver", run.solver, "Solver: ip or wcsph")
-      ->check(CLI::IsMember({"ip", "wcsph"}))
+  std::string solver_list;
+  for (const std::string& name : ipsph::solver_names())
+    solver_list += (solver_list.empty() ? "" : ", ") + name;
+  run_cmd->add_option("--solver", run.solver, "Solver: " + solver_list)
+      ->check(CLI::IsMember(ipsph::solver_names()))
       ->capture_default_str();
   run_cmd->add_option("--out", run.out_dir, "Output folder")->capture_default_str();
   run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)")->check(positive);
-  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH default: CFL)")->check(positive);
+  run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH, DFSPH default: CFL)")->check(positive);
   run_cmd->add_option("--set", run.overrides, "Override a scene field: path=value (repeatable)");
   run_cmd->add_option("--threads", run.threads, "OpenMP threads, at most 1024 (default 0: all cores)")->check(thread_count);
   run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds (0: none)")->check(non_negative);
@@ -203,6 +231,9 @@ int main(int argc, char** argv) {
   ipsph::StressOptions stress;
   CLI::App* stress_cmd = add_stress_command(app, stress);
 
+  ipsph::RenderOptions render;
+  CLI::App* render_cmd = add_render_command(app, render);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -212,6 +243,7 @@ int main(int argc, char** argv) {
     if (*run_cmd) return run_command(with_resume(run, resume_dir), limits);
     if (*stress_cmd) return ipsph::run_stress(stress);
     if (*compare_cmd) return compare_command(compare, limits);
+    if (*render_cmd) return render_command(render);
   } catch (const ipsph::SceneError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return ipsph::exit_bad_input;
