@@ -46,7 +46,7 @@ TEST_P(RunReorder, ReorderingDuringARunKeepsEveryParticleWhereItWas) {
   EXPECT_NE(a.back().id, b.back().id);
 }
 
-INSTANTIATE_TEST_SUITE_P(BothSolvers, RunReorder, ::testing::Values("ip", "wcsph"));
+INSTANTIATE_TEST_SUITE_P(EverySolver, RunReorder, ::testing::Values("ip", "wcsph", "dfsph"));
 
 }  // namespace
 }  // namespace ipsph
