@@ -26,16 +26,6 @@ Eigen::SparseMatrix<double> block_diagonal(const Eigen::MatrixXd& blocks, int bl
   return B;
 }
 
-/// Inverse of every diagonal block, as a sparse block-diagonal matrix.
-Eigen::SparseMatrix<double> block_diagonal_inverse(const Eigen::MatrixXd& blocks, int block_size) {
-  Eigen::MatrixXd inverse(block_size, blocks.cols());
-  for (int b = 0; b < blocks.cols() / block_size; ++b) {
-    const Eigen::MatrixXd block = blocks.middleCols(b * block_size, block_size);
-    inverse.middleCols(b * block_size, block_size) = block.inverse();
-  }
-  return block_diagonal(inverse, block_size);
-}
-
 }  // namespace
 
 namespace {
@@ -119,45 +109,23 @@ Eigen::VectorXd FullCholeskyStep::solve(const StructuredHessian& h, const Eigen:
 
 Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
                                          Eigen::VectorXd* multipliers, LinearSolveTimings& timings) {
-  if (h.has_extra())
-    throw std::invalid_argument("the Schur step needs H = B + R^T W R (no extra part): use the full solve");
   auto start = Clock::now();
-  const Eigen::SparseMatrix<double> B_inverse = block_diagonal_inverse(h.blocks, h.block_size);
-  // Active rows: those with a positive weight.
-  std::vector<int> active;
-  for (int r = 0; r < h.weights.size(); ++r)
-    if (h.weights[r] > 0) active.push_back(r);
-  const int m = static_cast<int>(active.size());
+  form_schur_system(h, system_);
+  const int m = system_.size();
   if (multipliers) multipliers->setZero(h.weights.size());
   if (m == 0) {
     timings.factorization_s += seconds_since(start);
-    return B_inverse * rhs;
+    return schur_back_substitute(system_, rhs, Eigen::VectorXd());
   }
-  Eigen::SparseMatrix<double, Eigen::RowMajor> Ra(m, h.size());
-  {
-    long nnz = 0;
-    for (int r : active) nnz += h.rows.outerIndexPtr()[r + 1] - h.rows.outerIndexPtr()[r];
-    Ra.reserve(nnz);
-    for (int k = 0; k < m; ++k) {
-      Ra.startVec(k);
-      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(h.rows, active[k]); it; ++it)
-        Ra.insertBack(k, it.col()) = it.value();
-    }
-    Ra.finalize();
-  }
-  const Eigen::SparseMatrix<double, Eigen::RowMajor> RB = Ra * B_inverse;
-  Eigen::SparseMatrix<double> S = Eigen::SparseMatrix<double>(RB * Eigen::SparseMatrix<double>(Ra.transpose()));
-  for (int k = 0; k < m; ++k) S.coeffRef(k, k) += 1.0 / h.weights[active[k]];
-  S.makeCompressed();
-  if (!cholesky_.factorize(S, timings))
+  if (!cholesky_.factorize(system_.S, timings))
     throw std::runtime_error("CHOLMOD: the Schur complement is not positive definite");
   timings.factorization_s += seconds_since(start);
 
   start = Clock::now();
-  const Eigen::VectorXd lambda = cholesky_.solve(RB * rhs);
-  Eigen::VectorXd p = B_inverse * (rhs - Eigen::SparseMatrix<double>(Ra.transpose()) * lambda);
+  const Eigen::VectorXd lambda = cholesky_.solve(schur_rhs(system_, rhs));
+  Eigen::VectorXd p = schur_back_substitute(system_, rhs, lambda);
   if (multipliers)
-    for (int k = 0; k < m; ++k) (*multipliers)[active[k]] = lambda[k];
+    for (int k = 0; k < m; ++k) (*multipliers)[system_.active[k]] = lambda[k];
   timings.solve_s += seconds_since(start);
   return p;
 }

@@ -4,8 +4,7 @@
 //
 //  - FullCholeskyStep assembles H = B + R^T W R + extra and factorizes it with CHOLMOD
 //    (supernodal LL^T), reusing the symbolic analysis while the pattern does not change.
-//  - SchurCholeskyStep uses the Woodbury identity (docs/design.md §2b): with the active rows a,
-//      S = W_a^{-1} + R_a B^{-1} R_a^T,  S lambda = R_a B^{-1} (-g),  p = B^{-1} (-g - R_a^T lambda),
+//  - SchurCholeskyStep uses the Woodbury identity (docs/design.md §2b, optim/schur_system.hpp):
 //    one unknown per active row; S is factorized with CHOLMOD. Requires extra = 0.
 
 #include <Eigen/CholmodSupport>
@@ -15,6 +14,7 @@
 #include <vector>
 
 #include "optim/problem.hpp"
+#include "optim/schur_system.hpp"
 
 namespace ipsph {
 
@@ -72,6 +72,7 @@ class SchurCholeskyStep : public NewtonStepSolver {
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
 
  private:
+  SchurSystem system_;
   SparseCholesky cholesky_;
 };
 
