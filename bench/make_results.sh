@@ -45,11 +45,11 @@ done
 
 # The cases: id | title | scene | extra arguments of `ipsph compare` (word-split).
 cases=(
-  "dam_break_2d|2D dam break (Martin & Moyce 1952), 20 particles across|scenes/dam_break_2d.json|"
-  "dam_break_2d_water|2D dam break at the stiffness of water (2.2 GPa)|scenes/dam_break_2d.json|--set fluid.bulk_modulus=2.2e9"
-  "elliptical_drop_2d|Elliptical drop (Monaghan 1994)|scenes/elliptical_drop_2d.json|"
-  "hydrostatic_2d|Hydrostatic tank|scenes/hydrostatic_2d.json|"
-  "dam_break_3d|3D dam break, 8 particles across (coarse)|scenes/dam_break_3d.json|"
+  "dam_break_2d|2D dam break (Martin & Moyce 1952), 10 and 20 particles across|scenes/dam_break_2d.json|--solvers ip,dfsph,wcsph --resolutions 10,20"
+  "dam_break_2d_water|2D dam break at the stiffness of water (2.2 GPa), 10 and 20 particles across|scenes/dam_break_2d.json|--set fluid.bulk_modulus=2.2e9 --solvers ip,ip-lbfgs,ip-linearized,dfsph,wcsph --resolutions 10,20"
+  "elliptical_drop_2d|Elliptical drop (Monaghan 1994)|scenes/elliptical_drop_2d.json|--solvers ip,dfsph,wcsph"
+  "hydrostatic_2d|Hydrostatic tank, 20 and 40 particles across|scenes/hydrostatic_2d.json|--solvers ip,dfsph,wcsph --resolutions 20,40"
+  "dam_break_3d|3D dam break, 8 particles across (coarse)|scenes/dam_break_3d.json|--solvers ip,dfsph,wcsph"
 )
 
 cd "$root"
