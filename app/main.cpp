@@ -11,6 +11,7 @@
 #include "app/render.hpp"
 #include "app/run.hpp"
 #include "app/stress.hpp"
+#include "app/thread_policy.hpp"
 #include "scenes/scene_parser.hpp"
 #include "solvers/solver.hpp"
 
@@ -199,6 +200,7 @@ int render_command(const ipsph::RenderOptions& render) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  ipsph::use_passive_wait_unless_set(argv);  // before anything else: it may restart the program
   CLI::App app{"ipsph: SPH fluids by incremental-potential minimization, beside a WCSPH baseline"};
   app.set_version_flag("--version", std::string("ipsph ") + IPSPH_VERSION);
   app.require_subcommand(1);

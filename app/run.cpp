@@ -20,6 +20,7 @@
 #include "app/output.hpp"
 #include "app/run_support.hpp"
 #include "app/run_tally.hpp"
+#include "app/thread_policy.hpp"
 #include "app/scene_metrics.hpp"
 #include "app/vtu.hpp"
 #include "scenes/build_world.hpp"
@@ -193,6 +194,7 @@ class SceneRun {
     summary["kernel"] = scene_.kernel;
     summary["bulk_modulus"] = world_.bulk_modulus;
     summary["threads"] = omp_get_max_threads();
+    summary["omp_wait"] = omp_wait_settings();
     summary["blas"] = loaded_blas();
     summary["cleared_earlier_outputs"] = cleared_;
     if (resumed_from_) summary["resumed_from_time"] = *resumed_from_;
@@ -402,6 +404,7 @@ class SceneRun {
     summary["simulated_time"] = y.t;
     summary["end_time"] = end_time_;
     summary["wall_time_s"] = wall();
+    summary["peak_memory_mib"] = peak_memory_mib();
     summary["dt_min"] = finite_or_null(y.steps > 0 ? y.dt_min : 0.0);
     summary["dt_max"] = y.dt_max;
     summary["penetrations"] = y.penetrations;

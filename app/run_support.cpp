@@ -1,5 +1,6 @@
 #include "app/run_support.hpp"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -100,6 +101,12 @@ std::vector<std::string> clear_run_outputs(const fs::path& folder) {
   if (fs::is_directory(folder / "frames", ec) && fs::is_empty(folder / "frames", ec))
     fs::remove(folder / "frames", ec);
   return removed;
+}
+
+double peak_memory_mib() {
+  struct rusage usage;
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
 
 }  // namespace ipsph

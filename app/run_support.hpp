@@ -53,4 +53,8 @@ class InterruptGuard {
 /// removed if it is left empty) and returns the names removed, relative to the folder.
 std::vector<std::string> clear_run_outputs(const std::filesystem::path& folder);
 
+/// The process's peak resident memory so far in MiB (getrusage: the largest resident set since
+/// it started, whatever ran before the run in the same process included).
+double peak_memory_mib();
+
 }  // namespace ipsph

@@ -1,0 +1,73 @@
+// The OpenMP wait policy ipsph runs its threads under (app/thread_policy.hpp), as libgomp itself
+// reports what it read at load (OMP_DISPLAY_ENV=verbose), and as summary.json records it.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "tests/test_support.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+/// `ipsph <arguments>` with the wait variables removed from the environment and `assignments`
+/// (VAR=value ...) added; its stdout and stderr.
+std::string run_ipsph(const std::string& assignments, const std::string& arguments) {
+  const std::string line = "cd '" IPSPH_SOURCE_DIR "' && env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT " +
+                           assignments + " '" IPSPH_BINARY "' " + arguments + " 2>&1";
+  std::string output;
+  FILE* pipe = popen(line.c_str(), "r");
+  if (!pipe) return output;
+  char buffer[4096];
+  for (size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) output.append(buffer, n);
+  pclose(pipe);
+  return output;
+}
+
+/// Every spin count libgomp displayed, in order ("" if none): one per time it was loaded.
+std::vector<std::string> displayed_spin_counts(const std::string& output) {
+  std::vector<std::string> counts;
+  const std::string key = "GOMP_SPINCOUNT = '";
+  for (size_t at = output.find(key); at != std::string::npos; at = output.find(key, at + 1)) {
+    const size_t begin = at + key.size();
+    counts.push_back(output.substr(begin, output.find('\'', begin) - begin));
+  }
+  return counts;
+}
+
+TEST(ThreadPolicy, ThreadsSleepAtOnceWhenTheUserSetsNoPolicy) {
+  const std::vector<std::string> counts =
+      displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose", "--version"));
+  // libgomp's default as loaded first, then the restarted program with the passive policy.
+  ASSERT_EQ(counts.size(), 2u);
+  EXPECT_NE(counts[0], "0");
+  EXPECT_EQ(counts[1], "0");
+}
+
+TEST(ThreadPolicy, AUserSettingIsKeptWithoutARestart) {
+  EXPECT_EQ(displayed_spin_counts(
+                run_ipsph("OMP_DISPLAY_ENV=verbose GOMP_SPINCOUNT=1000", "--version")),
+            std::vector<std::string>{"1000"});
+  EXPECT_EQ(displayed_spin_counts(
+                run_ipsph("OMP_DISPLAY_ENV=verbose OMP_WAIT_POLICY=active", "--version")),
+            std::vector<std::string>{"30000000000"});
+}
+
+TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
+  ipsph::testing_support::TempFolder folder;
+  const fs::path out = folder.path() / "out";
+  const std::string log = run_ipsph(
+      "", "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads 2 --no-frames "
+          "--quiet --out '" + out.string() + "'");
+  const nlohmann::json summary =
+      nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json"));
+  EXPECT_EQ(summary.at("threads"), 2) << log;
+  EXPECT_EQ(summary.at("omp_wait").at("OMP_WAIT_POLICY"), "passive");
+  EXPECT_TRUE(summary.at("omp_wait").at("GOMP_SPINCOUNT").is_null());
+  EXPECT_GT(summary.at("peak_memory_mib").get<double>(), 1.0);
+}
+
+}  // namespace
