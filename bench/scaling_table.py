@@ -1,0 +1,89 @@
+#!/usr/bin/python3
+"""bench/scaling.sh's table: one CSV row per run of OUT/runs.tsv (docs/performance.md, "Scaling").
+
+Usage: /usr/bin/python3 bench/scaling_table.py RUNS_TSV OUT_CSV
+
+seconds_per_step is the run loop's wall time (steps.csv, cumulative, first step included) over
+its steps; newton_per_step the mean Newton iterations of an IP step; seconds_per_iteration
+their quotient; peak_memory_mib the largest resident set (/usr/bin/time -v, else summary.json);
+step_ratio_vs_wcsph a row's seconds per step over WCSPH's at the same dimension and size. A run
+that failed, was skipped or killed keeps its row with its status and empty figures.
+"""
+import csv
+import json
+import os
+import re
+import sys
+
+FIELDS = ["dim", "target_particles", "particles", "solver", "linear", "threads", "status",
+          "steps", "simulated_time", "dt", "seconds_per_step", "newton_per_step",
+          "seconds_per_iteration", "peak_memory_mib", "step_ratio_vs_wcsph", "exit_code"]
+
+
+def read_json(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return {}
+
+
+def read_steps(path):
+    try:
+        with open(path) as f:
+            return list(csv.DictReader(f))
+    except OSError:
+        return []
+
+
+def peak_memory(run_dir, summary):
+    try:
+        with open(os.path.join(run_dir, "time.txt")) as f:
+            found = re.search(r"Maximum resident set size \(kbytes\): (\d+)", f.read())
+        if found:
+            return int(found.group(1)) / 1024.0
+    except OSError:
+        pass
+    return summary.get("peak_memory_mib")
+
+
+def figures(run):
+    summary = read_json(os.path.join(run["dir"], "summary.json"))
+    steps = read_steps(os.path.join(run["dir"], "steps.csv"))
+    row = {"dim": run["dim"], "target_particles": run["target"], "solver": run["solver"],
+           "linear": run["linear"], "status": run["status"], "exit_code": run["exit_code"],
+           "particles": summary.get("particles", ""), "threads": summary.get("threads", ""),
+           "peak_memory_mib": peak_memory(run["dir"], summary)}
+    if steps:
+        n = len(steps)
+        per_step = float(steps[-1]["wall_time_s"]) / n
+        row.update(steps=n, simulated_time=float(steps[-1]["time"]),
+                   dt=float(steps[-1]["time"]) / n, seconds_per_step=per_step)
+        if "newton_iterations" in steps[0]:
+            its = sum(float(s["newton_iterations"]) for s in steps) / n
+            row.update(newton_per_step=its, seconds_per_iteration=per_step / its if its else "")
+    return row
+
+
+def main(runs_path, csv_path):
+    with open(runs_path) as f:
+        runs = list(csv.DictReader(f, delimiter="\t"))
+    rows = [figures(r) for r in runs]
+    wcsph = {(r["dim"], r["target_particles"]): r.get("seconds_per_step")
+             for r in rows if r["solver"] == "wcsph"}
+    for r in rows:
+        base = wcsph.get((r["dim"], r["target_particles"]))
+        if base and r.get("seconds_per_step"):
+            r["step_ratio_vs_wcsph"] = r["seconds_per_step"] / base
+    with open(csv_path, "w", newline="") as f:
+        out = csv.DictWriter(f, FIELDS, restval="")
+        out.writeheader()
+        for r in rows:
+            out.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    print(f"scaling_table.py: {len(rows)} rows in {csv_path}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        sys.exit(__doc__)
+    main(sys.argv[1], sys.argv[2])
