@@ -2,6 +2,7 @@
 // stress (the stability suite), render (a run's frames to PNGs and an MP4).
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 
@@ -41,9 +42,27 @@ void add_limit_options(CLI::App* command, ipsph::SizeLimits& limits) {
 }
 
 
-int run_command(const ipsph::RunOptions& options, const ipsph::SizeLimits& limits) {
+/// The thread count of a command: --threads if given, else OMP_NUM_THREADS's (0: left to
+/// libgomp), else the cores other processes leave free (app/thread_policy.hpp).
+int choose_threads(int requested) {
+  if (requested > 0) {
+    ipsph::note_thread_choice("--threads");
+    return requested;
+  }
+  if (std::getenv("OMP_NUM_THREADS")) {
+    ipsph::note_thread_choice("OMP_NUM_THREADS");
+    return 0;
+  }
+  std::string why;
+  const int threads = ipsph::default_thread_count(why);
+  ipsph::note_thread_choice(why);
+  return threads;
+}
+
+int run_command(ipsph::RunOptions options, const ipsph::SizeLimits& limits) {
   // A resumed run's scene and options are the checkpoint's, checked when it was started.
   if (!options.resume) check_input(options.scene_path, options.overrides, options.out_dir, limits);
+  options.threads = choose_threads(options.threads);  // after the checks: bad input exits at once
   const ipsph::RunOutcome outcome = ipsph::run_scene(options);
   const nlohmann::json& s = outcome.summary;
   if (!options.quiet) {
@@ -117,7 +136,7 @@ CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare,
                           "(default: the scene's validation.error_target)")
       ->check(positive);
   compare_cmd->add_option("--set", compare.overrides, "Override a scene field of every run: path=value (repeatable)");
-  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run, at most 1024 (default 0: all cores)")
+  compare_cmd->add_option("--threads", compare.threads, "OpenMP threads, the same for every run, at most 1024 (default 0: OMP_NUM_THREADS, else the cores not busy)")
       ->check(thread_count);
   compare_cmd->add_option("--budget", compare.budget, "Wall-time budget of each run in s; a run past it stops as over_budget (0: none)")
       ->check(non_negative)
@@ -131,8 +150,9 @@ CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare,
   return compare_cmd;
 }
 
-int compare_command(const ipsph::CompareOptions& options, const ipsph::SizeLimits& limits) {
+int compare_command(ipsph::CompareOptions options, const ipsph::SizeLimits& limits) {
   check_input(options.scene_path, options.overrides, options.out_dir, limits);
+  options.threads = choose_threads(options.threads);
   return ipsph::run_compare(options);
 }
 
@@ -168,7 +188,7 @@ CLI::App* add_stress_command(CLI::App& app, ipsph::StressOptions& stress) {
       "scenes/extreme/; writes stability.csv, stability.md, stability.png (docs/stability.md)");
   stress_cmd->add_option("--out", stress.out_dir, "Output folder")->required();
   stress_cmd->add_flag("--quick", stress.quick, "The small version (under 2 minutes)");
-  stress_cmd->add_option("--threads", stress.threads, "OpenMP threads of each run, at most 1024 (default 0: all cores)")
+  stress_cmd->add_option("--threads", stress.threads, "OpenMP threads of each run, at most 1024 (default 0: OMP_NUM_THREADS, else the cores not busy)")
       ->check(thread_count);
   stress_cmd->add_flag("--quiet", stress.quiet, "No progress on stderr");
   return stress_cmd;
@@ -219,7 +239,7 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--end-time", run.end_time, "Simulated end time in s (default: the scene's)")->check(positive);
   run_cmd->add_option("--dt", run.dt, "Fixed time step in s (IP default: solvers.ip.dt; WCSPH, DFSPH default: CFL)")->check(positive);
   run_cmd->add_option("--set", run.overrides, "Override a scene field: path=value (repeatable)");
-  run_cmd->add_option("--threads", run.threads, "OpenMP threads, at most 1024 (default 0: all cores)")->check(thread_count);
+  run_cmd->add_option("--threads", run.threads, "OpenMP threads, at most 1024 (default 0: OMP_NUM_THREADS, else the cores not busy; docs/performance.md)")->check(thread_count);
   run_cmd->add_option("--budget", run.wall_time_budget, "Stop as over_budget after this many wall seconds (0: none)")->check(non_negative);
   run_cmd->add_flag("--no-frames", [&](int64_t) { run.write_frames = false; }, "Do not write ParaView frames");
   run_cmd->add_flag("--quiet", run.quiet, "No progress line or report");
@@ -243,7 +263,10 @@ int main(int argc, char** argv) {
   }
   try {
     if (*run_cmd) return run_command(with_resume(run, resume_dir), limits);
-    if (*stress_cmd) return ipsph::run_stress(stress);
+    if (*stress_cmd) {
+      stress.threads = choose_threads(stress.threads);
+      return ipsph::run_stress(stress);
+    }
     if (*compare_cmd) return compare_command(compare, limits);
     if (*render_cmd) return render_command(render);
   } catch (const ipsph::SceneError& e) {

@@ -1,8 +1,15 @@
 #include "app/thread_policy.hpp"
 
+#include <sched.h>
 #include <unistd.h>
 
+#include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <thread>
 
 namespace ipsph {
 
@@ -14,6 +21,24 @@ const char* const spin_count_variable = "GOMP_SPINCOUNT";
 nlohmann::json variable_or_null(const char* name) {
   const char* value = std::getenv(name);
   return value ? nlohmann::json(value) : nlohmann::json(nullptr);
+}
+
+std::optional<CpuTicks> read_cpu_ticks() {
+  std::ifstream in("/proc/stat");
+  std::string line;
+  if (!std::getline(in, line)) return std::nullopt;
+  return parse_cpu_ticks(line);
+}
+
+int affinity_cores() {
+  cpu_set_t set;
+  if (sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
+  return std::max(1L, sysconf(_SC_NPROCESSORS_ONLN));
+}
+
+std::string& recorded_choice() {
+  static std::string choice;
+  return choice;
 }
 
 }  // namespace
@@ -30,5 +55,53 @@ nlohmann::json omp_wait_settings() {
   return {{wait_policy_variable, variable_or_null(wait_policy_variable)},
           {spin_count_variable, variable_or_null(spin_count_variable)}};
 }
+
+std::optional<CpuTicks> parse_cpu_ticks(const std::string& proc_stat_text) {
+  std::istringstream in(proc_stat_text);
+  std::string label;
+  unsigned long long field[8] = {};
+  if (!(in >> label) || label != "cpu") return std::nullopt;
+  for (unsigned long long& f : field)
+    if (!(in >> f)) return std::nullopt;
+  // user nice system idle iowait irq softirq steal
+  CpuTicks ticks;
+  ticks.busy = field[0] + field[2] + field[5] + field[6] + field[7];
+  for (unsigned long long f : field) ticks.total += f;
+  return ticks;
+}
+
+int threads_for_load(int cores, double busy_elsewhere) {
+  if (cores < 1) return 1;
+  if (!std::isfinite(busy_elsewhere) || busy_elsewhere < 0) return cores;
+  // A core counts as taken once a quarter of it is busy: a competitor sharing its core with
+  // niced work showed as 0.5 to 0.8 busy, and a thread too many costs far more than one too
+  // few (docs/performance.md, "Threads").
+  const double left = std::floor(static_cast<double>(cores) - busy_elsewhere + 0.25);
+  return static_cast<int>(std::clamp(left, 1.0, static_cast<double>(cores)));
+}
+
+int default_thread_count(std::string& why, double sample_seconds) {
+  const int cores = affinity_cores();
+  const std::optional<CpuTicks> before = read_cpu_ticks();
+  std::this_thread::sleep_for(std::chrono::duration<double>(sample_seconds));
+  const std::optional<CpuTicks> after = read_cpu_ticks();
+  const long online = std::max(1L, sysconf(_SC_NPROCESSORS_ONLN));
+  if (!before || !after || after->total <= before->total) {
+    why = "all " + std::to_string(cores) + " cores (no /proc/stat)";
+    return cores;
+  }
+  // Busy cores over the whole machine, scaled from the online CPUs /proc/stat counts.
+  const double busy = static_cast<double>(online) * static_cast<double>(after->busy - before->busy) /
+                      static_cast<double>(after->total - before->total);
+  const int threads = threads_for_load(cores, busy);
+  char text[120];
+  std::snprintf(text, sizeof text, "load: %.2f of %d cores busy with un-niced work elsewhere",
+                busy, static_cast<int>(online));
+  why = text;
+  return threads;
+}
+
+void note_thread_choice(const std::string& why) { recorded_choice() = why; }
+const std::string& thread_choice() { return recorded_choice(); }
 
 }  // namespace ipsph

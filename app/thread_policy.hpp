@@ -1,13 +1,16 @@
 #pragma once
-// How ipsph's OpenMP threads wait. By default libgomp lets a thread that reaches the end of a
-// parallel region spin for about 300 000 iterations before it sleeps. On a machine whose other
-// cores are busy that spinning takes the core from the thread that still has work (and from
-// the other process), and every region waits for a scheduler time slice: the real-water dam
-// break at 1 ms ran 12 to 20 times slower on two threads than on one (docs/performance.md,
-// "Threads"). Sleeping at once (OMP_WAIT_POLICY=passive) costs a wake-up per region instead
-// and made two threads no slower than one, busy or not.
+// How many OpenMP threads ipsph runs and how they wait, when the user does not say. By default
+// libgomp lets a thread that reaches the end of a parallel region spin for about 300 000
+// iterations before it sleeps. On a machine whose other cores are busy that spinning takes the
+// core from the thread that still has work, and every region waits for a scheduler time
+// slice: the real-water dam break at 1 ms ran 12 to 20 times slower on two threads than on one
+// (docs/performance.md, "Threads"). Sleeping at once (OMP_WAIT_POLICY=passive) removed that;
+// what was left (two threads up to 2 times slower than one under a heavy un-niced load) is
+// why the default thread count also leaves out the cores other processes keep busy.
 
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
 
 namespace ipsph {
 
@@ -21,5 +24,28 @@ void use_passive_wait_unless_set(char** argv);
 /// The wait settings this process was started with, for summary.json: OMP_WAIT_POLICY and
 /// GOMP_SPINCOUNT as libgomp read them (null when unset: libgomp's default).
 nlohmann::json omp_wait_settings();
+
+/// Busy and total ticks of /proc/stat's first line ("cpu user nice system idle iowait irq
+/// softirq steal ..."). Busy is user + system + irq + softirq + steal: niced work is left out,
+/// as the scheduler gives it a small share beside ours (nice 10: a tenth).
+struct CpuTicks {
+  unsigned long long busy = 0, total = 0;
+};
+std::optional<CpuTicks> parse_cpu_ticks(const std::string& proc_stat_text);
+
+/// The thread count for `cores` usable cores of which other processes keep `busy_elsewhere`
+/// busy: the cores left, a core counting as taken once more than a quarter of it is busy; at
+/// least 1 and at most `cores`.
+int threads_for_load(int cores, double busy_elsewhere);
+
+/// The default thread count when neither --threads nor OMP_NUM_THREADS says: threads_for_load
+/// over the cores of the affinity mask, with the busy cores sampled from /proc/stat over
+/// `sample_seconds` while this process sleeps. `why` receives how it was chosen.
+int default_thread_count(std::string& why, double sample_seconds = 0.1);
+
+/// How the run's thread count was chosen ("--threads", "OMP_NUM_THREADS", or the load seen),
+/// recorded by main and written to summary.json; empty when nothing was recorded.
+void note_thread_choice(const std::string& why);
+const std::string& thread_choice();
 
 }  // namespace ipsph

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "app/thread_policy.hpp"
 #include "tests/test_support.hpp"
 
 namespace {
@@ -65,9 +66,34 @@ TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
   const nlohmann::json summary =
       nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json"));
   EXPECT_EQ(summary.at("threads"), 2) << log;
+  EXPECT_EQ(summary.at("thread_choice"), "--threads");
   EXPECT_EQ(summary.at("omp_wait").at("OMP_WAIT_POLICY"), "passive");
   EXPECT_TRUE(summary.at("omp_wait").at("GOMP_SPINCOUNT").is_null());
   EXPECT_GT(summary.at("peak_memory_mib").get<double>(), 1.0);
+}
+
+TEST(ThreadPolicy, ProcStatBusyTicksLeaveOutNicedAndIdleWork) {
+  // user nice system idle iowait irq softirq steal guest guest_nice
+  const auto ticks = ipsph::parse_cpu_ticks("cpu  100 50 20 1000 7 3 2 1 0 0");
+  ASSERT_TRUE(ticks);
+  EXPECT_EQ(ticks->busy, 100u + 20 + 3 + 2 + 1);
+  EXPECT_EQ(ticks->total, 100u + 50 + 20 + 1000 + 7 + 3 + 2 + 1);
+  EXPECT_FALSE(ipsph::parse_cpu_ticks("cpu0 1 2 3 4 5 6 7 8"));
+  EXPECT_FALSE(ipsph::parse_cpu_ticks("cpu 1 2 3"));
+}
+
+TEST(ThreadPolicy, TheDefaultCountLeavesOutTheCoresBusyElsewhere) {
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.1), 2);  // idle: both cores
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.9), 1);  // the other core busy: one thread
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.3), 1);  // a competitor sharing with niced work
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.2), 2);
+  EXPECT_EQ(ipsph::threads_for_load(2, 5.0), 1);  // overloaded: still one
+  EXPECT_EQ(ipsph::threads_for_load(8, 2.4), 5);
+  EXPECT_EQ(ipsph::threads_for_load(4, -1.0), 4);  // no measurement: every core
+  std::string why;
+  const int threads = ipsph::default_thread_count(why, 0.02);
+  EXPECT_GE(threads, 1);
+  EXPECT_FALSE(why.empty());
 }
 
 }  // namespace
