@@ -73,10 +73,11 @@ std::optional<CpuTicks> parse_cpu_ticks(const std::string& proc_stat_text) {
 int threads_for_load(int cores, double busy_elsewhere) {
   if (cores < 1) return 1;
   if (!std::isfinite(busy_elsewhere) || busy_elsewhere < 0) return cores;
-  // A core counts as taken once a quarter of it is busy: a competitor sharing its core with
-  // niced work showed as 0.5 to 0.8 busy, and a thread too many costs far more than one too
-  // few (docs/performance.md, "Threads").
-  const double left = std::floor(static_cast<double>(cores) - busy_elsewhere + 0.25);
+  // A core counts as taken once 15 % of it is busy: a busy loop sharing its core with niced
+  // compiles showed as 0.27 to 0.8 busy, and a thread too many cost up to 1.9 times one
+  // thread's time where one too few costs at most a factor 2 at large sizes on an idle
+  // machine (docs/performance.md, "Threads").
+  const double left = std::floor(static_cast<double>(cores) - busy_elsewhere + 0.15);
   return static_cast<int>(std::clamp(left, 1.0, static_cast<double>(cores)));
 }
 

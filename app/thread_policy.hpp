@@ -34,14 +34,14 @@ struct CpuTicks {
 std::optional<CpuTicks> parse_cpu_ticks(const std::string& proc_stat_text);
 
 /// The thread count for `cores` usable cores of which other processes keep `busy_elsewhere`
-/// busy: the cores left, a core counting as taken once more than a quarter of it is busy; at
+/// busy: the cores left, a core counting as taken once more than 15 % of it is busy; at
 /// least 1 and at most `cores`.
 int threads_for_load(int cores, double busy_elsewhere);
 
 /// The default thread count when neither --threads nor OMP_NUM_THREADS says: threads_for_load
 /// over the cores of the affinity mask, with the busy cores sampled from /proc/stat over
 /// `sample_seconds` while this process sleeps. `why` receives how it was chosen.
-int default_thread_count(std::string& why, double sample_seconds = 0.1);
+int default_thread_count(std::string& why, double sample_seconds = 0.2);
 
 /// How the run's thread count was chosen ("--threads", "OMP_NUM_THREADS", or the load seen),
 /// recorded by main and written to summary.json; empty when nothing was recorded.

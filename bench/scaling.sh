@@ -65,9 +65,9 @@ printf 'dim\ttarget\tsolver\tlinear\tdir\texit_code\tstatus\n' > "$runs"
 run_one() {
   local dim=$1 target=$2 solver=$3 linear=$4
   local spacing dt span scene velocity gradient
-  spacing=$(awk -v a=$column -v n="$target" -v d="$dim" 'BEGIN { printf "%.6e", a * (2 / n) ^ (1 / d) }')
-  dt=$(awk -v s="$spacing" -v s0=$base_spacing 'BEGIN { printf "%.6e", 1e-3 * s / s0 }')
-  span=$(awk -v h="$dt" -v n="$steps" 'BEGIN { printf "%.6e", h * n }')
+  spacing=$(awk -v a=$column -v n="$target" -v d="$dim" 'BEGIN { printf "%.17g", a * (2 / n) ^ (1 / d) }')
+  dt=$(awk -v s="$spacing" -v s0=$base_spacing 'BEGIN { printf "%.17g", 1e-3 * s / s0 }')
+  span=$(awk -v h="$dt" -v n="$steps" 'BEGIN { printf "%.17g", h * n }')
   if [ "$dim" = 2 ]; then
     scene=scenes/dam_break_2d.json
     velocity=$(awk -v a=$column -v k=$k 'BEGIN { printf "[%.6g,%.6g]", k * a / 2, -k * a }')

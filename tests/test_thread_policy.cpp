@@ -86,7 +86,7 @@ TEST(ThreadPolicy, TheDefaultCountLeavesOutTheCoresBusyElsewhere) {
   EXPECT_EQ(ipsph::threads_for_load(2, 0.1), 2);  // idle: both cores
   EXPECT_EQ(ipsph::threads_for_load(2, 0.9), 1);  // the other core busy: one thread
   EXPECT_EQ(ipsph::threads_for_load(2, 0.3), 1);  // a competitor sharing with niced work
-  EXPECT_EQ(ipsph::threads_for_load(2, 0.2), 2);
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.12), 2);
   EXPECT_EQ(ipsph::threads_for_load(2, 5.0), 1);  // overloaded: still one
   EXPECT_EQ(ipsph::threads_for_load(8, 2.4), 5);
   EXPECT_EQ(ipsph::threads_for_load(4, -1.0), 4);  // no measurement: every core
