@@ -10,7 +10,8 @@
 #                   over_budget (ipsph --budget) and is recorded with the steps it made; a run
 #                   that does not stop by 2 S + 30 s is killed and recorded as timeout
 #   --steps N       IP steps per run (default 4); WCSPH and DFSPH cover the same simulated time
-#   --threads N     ipsph --threads (default: ipsph's default, recorded per row)
+#   --threads N     ipsph --threads (default 1: ipsph's own default follows the machine's
+#                   load, which would mix thread counts across the rows of one table)
 #
 # Every size is the scene file refined by `--set particle_spacing=s` (the override `ipsph
 # compare --resolutions` uses, scenes/refine.hpp), s = a (2 / N)^(1/d) for N particles in the
@@ -25,7 +26,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
-quick=0 limit="" steps=4 threads="" out="" csv="" plot=""
+quick=0 limit="" steps=4 threads=1 out="" csv="" plot=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --quick) quick=1 ;;
@@ -35,7 +36,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift ;;
     --csv) csv=$2; shift ;;
     --plot) plot=$2; shift ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
     *) echo "scaling.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -114,6 +115,6 @@ for dim in 2 3; do
     for linear in schur full pcg; do run_one $dim "$target" ip $linear; done
   done
 done
-"$python" bench/scaling_table.py "$runs" "$csv" || exit 1
+"$python" bench/scaling_table.py "$runs" "$csv" "$out/scaling.md" || exit 1
 "$python" bench/plot_scaling.py "$csv" "$plot" || echo "scaling.sh: no plot (matplotlib?)" >&2
-echo "scaling.sh: $(($(date +%s) - started)) s; $csv, $plot" >&2
+echo "scaling.sh: $(($(date +%s) - started)) s; $csv, $plot, $out/scaling.md" >&2

@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """bench/scaling.sh's table: one CSV row per run of OUT/runs.tsv (docs/performance.md, "Scaling").
 
-Usage: /usr/bin/python3 bench/scaling_table.py RUNS_TSV OUT_CSV
+Usage: /usr/bin/python3 bench/scaling_table.py RUNS_TSV OUT_CSV [OUT_MD]   (OUT_MD: the same as a
+Markdown table, for docs/performance.md)
 
 seconds_per_step is the run loop's wall time (steps.csv, cumulative, first step included) over
 its steps; newton_per_step the mean Newton iterations of an IP step; seconds_per_iteration
@@ -53,7 +54,8 @@ def figures(run):
     row = {"dim": run["dim"], "target_particles": run["target"], "solver": run["solver"],
            "linear": run["linear"], "status": run["status"], "exit_code": run["exit_code"],
            "particles": summary.get("particles", ""), "threads": summary.get("threads", ""),
-           "peak_memory_mib": peak_memory(run["dir"], summary)}
+           "peak_memory_mib": "" if run["status"] == "unknown_path"
+           else peak_memory(run["dir"], summary)}
     if steps:
         n = len(steps)
         per_step = float(steps[-1]["wall_time_s"]) / n
@@ -65,7 +67,27 @@ def figures(run):
     return row
 
 
-def main(runs_path, csv_path):
+def cell(value, digits=3):
+    if value in ("", None):
+        return ""
+    return f"{value:.{digits}g}" if isinstance(value, float) else str(value)
+
+
+def write_markdown(rows, md_path):
+    head = ["dim", "particles", "solver", "linear", "threads", "status", "steps", "s/step",
+            "Newton/step", "s/iteration", "peak MiB", "× WCSPH step"]
+    keys = ["dim", "particles", "solver", "linear", "threads", "status", "steps",
+            "seconds_per_step", "newton_per_step", "seconds_per_iteration", "peak_memory_mib",
+            "step_ratio_vs_wcsph"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        shown = dict(r, particles=r.get("particles") or f"({r['target_particles']})")
+        lines.append("| " + " | ".join(cell(shown.get(k, "")) for k in keys) + " |")
+    with open(md_path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def main(runs_path, csv_path, md_path=None):
     with open(runs_path) as f:
         runs = list(csv.DictReader(f, delimiter="\t"))
     rows = [figures(r) for r in runs]
@@ -80,10 +102,12 @@ def main(runs_path, csv_path):
         out.writeheader()
         for r in rows:
             out.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    if md_path:
+        write_markdown(rows, md_path)
     print(f"scaling_table.py: {len(rows)} rows in {csv_path}", file=sys.stderr)
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
+    if len(sys.argv) not in (3, 4):
         sys.exit(__doc__)
-    main(sys.argv[1], sys.argv[2])
+    main(*sys.argv[1:])
