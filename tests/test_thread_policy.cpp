@@ -42,6 +42,9 @@ std::vector<std::string> displayed_spin_counts(const std::string& output) {
 TEST(ThreadPolicy, ThreadsSleepAtOnceWhenTheUserSetsNoPolicy) {
   const std::vector<std::string> counts =
       displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose", "--version"));
+  // libgomp displays GOMP_SPINCOUNT; a build on another runtime that does not load libgomp at
+  // all (OpenBLAS-OpenMP loads it even under clang's libomp) has nothing to show here.
+  if (counts.empty()) GTEST_SKIP() << "libgomp not loaded: no GOMP_SPINCOUNT displayed";
   // libgomp's default as loaded first, then the restarted program with the passive policy.
   ASSERT_EQ(counts.size(), 2u);
   EXPECT_NE(counts[0], "0");
@@ -49,6 +52,8 @@ TEST(ThreadPolicy, ThreadsSleepAtOnceWhenTheUserSetsNoPolicy) {
 }
 
 TEST(ThreadPolicy, AUserSettingIsKeptWithoutARestart) {
+  if (displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose", "--version")).empty())
+    GTEST_SKIP() << "libgomp not loaded: no GOMP_SPINCOUNT displayed";
   EXPECT_EQ(displayed_spin_counts(
                 run_ipsph("OMP_DISPLAY_ENV=verbose GOMP_SPINCOUNT=1000", "--version")),
             std::vector<std::string>{"1000"});
