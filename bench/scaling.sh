@@ -8,7 +8,8 @@
 #   --quick: 2D 10^3, 10^4 and 3D 10^3 (under 3 minutes)
 #   --time-limit S  wall seconds per run (default 900, quick 60): a run past it stops as
 #                   over_budget (ipsph --budget) and is recorded with the steps it made; a run
-#                   that does not stop by 2 S + 30 s is killed and recorded as timeout
+#                   still going at 2 S + 30 s gets SIGTERM (interrupted), SIGKILL 10 s later
+#                   (timeout)
 #   --steps N       IP steps per run (default 4); WCSPH and DFSPH cover the same simulated time
 #   --threads N     ipsph --threads (default 1: ipsph's own default follows the machine's
 #                   load, which would mix thread counts across the rows of one table)
@@ -36,7 +37,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift ;;
     --csv) csv=$2; shift ;;
     --plot) plot=$2; shift ;;
-    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
     *) echo "scaling.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
