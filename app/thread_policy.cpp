@@ -92,12 +92,13 @@ int default_thread_count(std::string& why, double sample_seconds) {
     return cores;
   }
   // Busy cores over the whole machine, scaled from the online CPUs /proc/stat counts.
-  const double busy = static_cast<double>(online) * static_cast<double>(after->busy - before->busy) /
+  const double busy = static_cast<double>(online) *
+                      static_cast<double>(after->busy - before->busy) /
                       static_cast<double>(after->total - before->total);
   const int threads = threads_for_load(cores, busy);
   char text[120];
-  std::snprintf(text, sizeof text, "load: %.2f of %d cores busy with un-niced work elsewhere",
-                busy, static_cast<int>(online));
+  std::snprintf(text, sizeof text, "load: %.2f of %d cores busy with un-niced work elsewhere", busy,
+                static_cast<int>(online));
   why = text;
   return threads;
 }

@@ -17,7 +17,8 @@ namespace fs = std::filesystem;
 /// `ipsph <arguments>` with the wait variables removed from the environment and `assignments`
 /// (VAR=value ...) added; its stdout and stderr.
 std::string run_ipsph(const std::string& assignments, const std::string& arguments) {
-  const std::string line = "cd '" IPSPH_SOURCE_DIR "' && env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT " +
+  const std::string line = "cd '" IPSPH_SOURCE_DIR
+                           "' && env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT " +
                            assignments + " '" IPSPH_BINARY "' " + arguments + " 2>&1";
   std::string output;
   FILE* pipe = popen(line.c_str(), "r");
@@ -54,9 +55,9 @@ TEST(ThreadPolicy, ThreadsSleepAtOnceWhenTheUserSetsNoPolicy) {
 TEST(ThreadPolicy, AUserSettingIsKeptWithoutARestart) {
   if (displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose", "--version")).empty())
     GTEST_SKIP() << "libgomp not loaded: no GOMP_SPINCOUNT displayed";
-  EXPECT_EQ(displayed_spin_counts(
-                run_ipsph("OMP_DISPLAY_ENV=verbose GOMP_SPINCOUNT=1000", "--version")),
-            std::vector<std::string>{"1000"});
+  EXPECT_EQ(
+      displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose GOMP_SPINCOUNT=1000", "--version")),
+      std::vector<std::string>{"1000"});
   EXPECT_EQ(displayed_spin_counts(
                 run_ipsph("OMP_DISPLAY_ENV=verbose OMP_WAIT_POLICY=active", "--version")),
             std::vector<std::string>{"30000000000"});
@@ -66,8 +67,10 @@ TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
   ipsph::testing_support::TempFolder folder;
   const fs::path out = folder.path() / "out";
   const std::string log = run_ipsph(
-      "", "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads 2 --no-frames "
-          "--quiet --out '" + out.string() + "'");
+      "",
+      "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads 2 --no-frames "
+      "--quiet --out '" +
+          out.string() + "'");
   const nlohmann::json summary =
       nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json"));
   EXPECT_EQ(summary.at("threads"), 2) << log;
