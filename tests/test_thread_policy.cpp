@@ -1,0 +1,107 @@
+// The OpenMP wait policy ipsph runs its threads under (app/thread_policy.hpp), as libgomp itself
+// reports what it read at load (OMP_DISPLAY_ENV=verbose), and as summary.json records it.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "app/thread_policy.hpp"
+#include "tests/test_support.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+/// `ipsph <arguments>` with the wait variables removed from the environment and `assignments`
+/// (VAR=value ...) added; its stdout and stderr.
+std::string run_ipsph(const std::string& assignments, const std::string& arguments) {
+  const std::string line = "cd '" IPSPH_SOURCE_DIR
+                           "' && env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT " +
+                           assignments + " '" IPSPH_BINARY "' " + arguments + " 2>&1";
+  std::string output;
+  FILE* pipe = popen(line.c_str(), "r");
+  if (!pipe) return output;
+  char buffer[4096];
+  for (size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) output.append(buffer, n);
+  pclose(pipe);
+  return output;
+}
+
+/// Every spin count libgomp displayed, in order ("" if none): one per time it was loaded.
+std::vector<std::string> displayed_spin_counts(const std::string& output) {
+  std::vector<std::string> counts;
+  const std::string key = "GOMP_SPINCOUNT = '";
+  for (size_t at = output.find(key); at != std::string::npos; at = output.find(key, at + 1)) {
+    const size_t begin = at + key.size();
+    counts.push_back(output.substr(begin, output.find('\'', begin) - begin));
+  }
+  return counts;
+}
+
+TEST(ThreadPolicy, ThreadsSleepAtOnceWhenTheUserSetsNoPolicy) {
+  const std::vector<std::string> counts =
+      displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose", "--version"));
+  // libgomp displays GOMP_SPINCOUNT; a build on another runtime that does not load libgomp at
+  // all (OpenBLAS-OpenMP loads it even under clang's libomp) has nothing to show here.
+  if (counts.empty()) GTEST_SKIP() << "libgomp not loaded: no GOMP_SPINCOUNT displayed";
+  // libgomp's default as loaded first, then the restarted program with the passive policy.
+  ASSERT_EQ(counts.size(), 2u);
+  EXPECT_NE(counts[0], "0");
+  EXPECT_EQ(counts[1], "0");
+}
+
+TEST(ThreadPolicy, AUserSettingIsKeptWithoutARestart) {
+  if (displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose", "--version")).empty())
+    GTEST_SKIP() << "libgomp not loaded: no GOMP_SPINCOUNT displayed";
+  EXPECT_EQ(
+      displayed_spin_counts(run_ipsph("OMP_DISPLAY_ENV=verbose GOMP_SPINCOUNT=1000", "--version")),
+      std::vector<std::string>{"1000"});
+  EXPECT_EQ(displayed_spin_counts(
+                run_ipsph("OMP_DISPLAY_ENV=verbose OMP_WAIT_POLICY=active", "--version")),
+            std::vector<std::string>{"30000000000"});
+}
+
+TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
+  ipsph::testing_support::TempFolder folder;
+  const fs::path out = folder.path() / "out";
+  const std::string log = run_ipsph(
+      "",
+      "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads 2 --no-frames "
+      "--quiet --out '" +
+          out.string() + "'");
+  const nlohmann::json summary =
+      nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json"));
+  EXPECT_EQ(summary.at("threads"), 2) << log;
+  EXPECT_EQ(summary.at("thread_choice"), "--threads");
+  EXPECT_EQ(summary.at("omp_wait").at("OMP_WAIT_POLICY"), "passive");
+  EXPECT_TRUE(summary.at("omp_wait").at("GOMP_SPINCOUNT").is_null());
+  EXPECT_GT(summary.at("peak_memory_mib").get<double>(), 1.0);
+}
+
+TEST(ThreadPolicy, ProcStatBusyTicksLeaveOutNicedAndIdleWork) {
+  // user nice system idle iowait irq softirq steal guest guest_nice
+  const auto ticks = ipsph::parse_cpu_ticks("cpu  100 50 20 1000 7 3 2 1 0 0");
+  ASSERT_TRUE(ticks);
+  EXPECT_EQ(ticks->busy, 100u + 20 + 3 + 2 + 1);
+  EXPECT_EQ(ticks->total, 100u + 50 + 20 + 1000 + 7 + 3 + 2 + 1);
+  EXPECT_FALSE(ipsph::parse_cpu_ticks("cpu0 1 2 3 4 5 6 7 8"));
+  EXPECT_FALSE(ipsph::parse_cpu_ticks("cpu 1 2 3"));
+}
+
+TEST(ThreadPolicy, TheDefaultCountLeavesOutTheCoresBusyElsewhere) {
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.1), 2);  // idle: both cores
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.9), 1);  // the other core busy: one thread
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.3), 1);  // a competitor sharing with niced work
+  EXPECT_EQ(ipsph::threads_for_load(2, 0.12), 2);
+  EXPECT_EQ(ipsph::threads_for_load(2, 5.0), 1);  // overloaded: still one
+  EXPECT_EQ(ipsph::threads_for_load(8, 2.4), 5);
+  EXPECT_EQ(ipsph::threads_for_load(4, -1.0), 4);  // no measurement: every core
+  std::string why;
+  const int threads = ipsph::default_thread_count(why, 0.02);
+  EXPECT_GE(threads, 1);
+  EXPECT_FALSE(why.empty());
+}
+
+}  // namespace
