@@ -1,6 +1,6 @@
 // Tests of the DFSPH solver (solvers/dfsph/time_step_dfsph.hpp): the still tank, the mean
 // density error of every step recomputed from the positions, one-thread determinism, no
-// particle outside the tank in the dam break's first steps, and the scene section.
+// particle outside the tank over the whole dam break, and the scene section.
 
 #include <gtest/gtest.h>
 #include <omp.h>
@@ -141,32 +141,36 @@ TEST(Dfsph, EveryStepMeetsItsToleranceOrReportsTheCap) {
   RecordProperty("capped", capped);
 }
 
-TEST(Dfsph, NoParticleLeavesTheTankInTheDamBreaksFirstSteps) {
-  // The first 0.05 s (about 30 steps, the first six capped at 100 iterations while the column
-  // starts to fall). Later single front particles sliding on the floor do sink below it:
-  // with few neighbours their density stays below rho0 until the samples alone make it up
-  // (docs/solver.md).
+TEST(Dfsph, DamBreakKeepsEveryParticleInTheTankAndMeetsItsTolerance) {
+  // The whole dam break (800 particles, 0.3 s, about 400 steps). From rest the CFL step is the
+  // free-fall one (10 ms), which the step halves until its positions meet the tolerance; the
+  // front sliding on the floor and the splash at the far wall are held off the walls by the
+  // contact condition (time_step_dfsph.cpp, keep_off_walls). Before either, the run ended
+  // "degraded" (6 capped steps) with 1 197 particle-steps outside the tank.
   OneThread threads;
   TempFolder out;
   RunOptions options;
   options.scene_path = "scenes/dam_break_2d.json";
   options.solver = "dfsph";
   options.out_dir = out.path().string();
-  options.end_time = 0.05;
   options.quiet = true;
   options.write_frames = false;
   const RunOutcome outcome = run_scene(options);
   ASSERT_EQ(outcome.exit_code, exit_ok) << outcome.summary.dump(2);
-  // The capped first steps are reported: the run says "degraded", with the count.
-  EXPECT_GT(outcome.summary["iteration_cap_hits"].get<long>(), 0);
-  EXPECT_EQ(outcome.summary["status"], "degraded");
+  EXPECT_EQ(outcome.summary["status"], "ok") << outcome.summary["message"];
+  EXPECT_EQ(outcome.summary["iteration_cap_hits"].get<long>(), 0);
   EXPECT_EQ(outcome.summary["penetrations"], 0);
+  EXPECT_LE(outcome.summary["mean_density_error"].get<double>(), 1e-3);
   const nlohmann::json& dfsph = outcome.summary["dfsph"];
   EXPECT_GE(dfsph["mean_pressure_iterations"].get<double>(), 2.0);  // min_iterations
   EXPECT_GE(dfsph["mean_divergence_iterations"].get<double>(), 1.0);
-  const std::string header = read_text(out.path() / "steps.csv").substr(0, 300);
-  for (const char* column :
-       {"pressure_iterations", "divergence_iterations", "cfl", "iteration_cap_hit"})
+  EXPECT_GT(dfsph["rejected_steps"].get<long>(), 0);  // the first step, from rest
+  EXPECT_GT(dfsph["wall_contacts"].get<long>(), 0);   // the condition is needed here
+  RecordProperty("steps", outcome.summary["steps"].get<int>());
+  RecordProperty("wall_contacts", std::to_string(dfsph["wall_contacts"].get<long>()));
+  const std::string header = read_text(out.path() / "steps.csv").substr(0, 400);
+  for (const char* column : {"pressure_iterations", "divergence_iterations", "cfl",
+                             "iteration_cap_hit", "substeps", "wall_contacts"})
     EXPECT_NE(header.find(column), std::string::npos) << column;
 }
 

@@ -14,7 +14,7 @@ namespace {
 /// Iteration counts over the run, for the summary.
 struct IterationTally {
   long steps = 0, pressure = 0, divergence = 0, pressure_cap_hits = 0, divergence_cap_hits = 0;
-  long corrections = 0;
+  long corrections = 0, rejected = 0, substeps = 0, wall_contacts = 0;
   int max_pressure = 0, max_divergence = 0;
 
   void add(const DfsphStepStats& s) {
@@ -24,6 +24,9 @@ struct IterationTally {
     pressure_cap_hits += s.pressure_cap_hit;
     divergence_cap_hits += s.divergence_cap_hit;
     corrections += s.density_corrections;
+    rejected += s.rejected;
+    substeps += s.substeps;
+    wall_contacts += s.wall_contacts;
     max_pressure = std::max(max_pressure, s.pressure_iterations);
     max_divergence = std::max(max_divergence, s.divergence_iterations);
   }
@@ -51,7 +54,8 @@ class DfsphSolver : public Solver<Dim> {
     r.extra = {static_cast<double>(s.pressure_iterations),
                static_cast<double>(s.divergence_iterations),
                dt > 0 ? s.max_speed * dt / world_.support_radius() : 0.0,
-               s.pressure_cap_hit || s.divergence_cap_hit ? 1.0 : 0.0, s.predicted_density_error};
+               s.pressure_cap_hit || s.divergence_cap_hit ? 1.0 : 0.0, s.predicted_density_error,
+               static_cast<double>(s.substeps), static_cast<double>(s.wall_contacts)};
     r.cap_hit = s.pressure_cap_hit || s.divergence_cap_hit;
     return r;
   }
@@ -61,7 +65,7 @@ class DfsphSolver : public Solver<Dim> {
   }
   std::vector<std::string> extra_columns() const override {
     return {"pressure_iterations", "divergence_iterations", "cfl", "iteration_cap_hit",
-            "predicted_density_error"};
+            "predicted_density_error", "substeps", "wall_contacts"};
   }
   void add_summary(nlohmann::json& summary) const override {
     const IterationTally& y = tally_;
@@ -84,6 +88,9 @@ class DfsphSolver : public Solver<Dim> {
         {"pressure_cap_hits", y.pressure_cap_hits},
         {"divergence_cap_hits", y.divergence_cap_hits},
         {"density_corrections", y.corrections},
+        {"rejected_steps", y.rejected},
+        {"substeps", y.substeps},
+        {"wall_contacts", y.wall_contacts},
         {"pressure_field",
          "p = rho^2 kappa / rho0, kappa the mean over the steps since the previous frame of "
          "the stiffness of both solves"}};

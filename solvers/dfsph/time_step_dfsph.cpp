@@ -95,7 +95,7 @@ double TimeStepDfsph<Dim>::stable_dt() {
     speed2 = std::max(speed2, (v.col(i) + last_dt_ * acceleration_.col(i)).squaredNorm());
   const double dt = speed2 > 0 ? settings_.cfl * world_.spacing / std::sqrt(speed2)
                                : std::numeric_limits<double>::infinity();
-  return std::min(dt, max_dt_);
+  return std::min({dt, max_dt_, step_limit_});
 }
 
 template <int Dim>
@@ -286,6 +286,64 @@ void TimeStepDfsph<Dim>::add_non_pressure(double dt) {
 template <int Dim>
 DfsphStepStats TimeStepDfsph<Dim>::step(double t, double dt) {
   follow_reordering();
+  DfsphStepStats stats = advance(t, dt, 0);
+  time_ = t + dt;
+  // After a halved step the next ones grow back by at most half of themselves at a time.
+  step_limit_ = stats.rejected > 0 ? last_dt_ : 1.5 * step_limit_;
+  return stats;
+}
+
+template <int Dim>
+typename TimeStepDfsph<Dim>::Saved TimeStepDfsph<Dim>::save() const {
+  return {world_.fluid.position, world_.fluid.velocity, acceleration_, kappa_divergence_,
+          pressure_warm_, impulse_, impulse_time_, last_dt_};
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::restore(const Saved& saved) {
+  world_.fluid.position = saved.position;
+  world_.fluid.velocity = saved.velocity;
+  acceleration_ = saved.acceleration;
+  kappa_divergence_ = saved.kappa_divergence;
+  pressure_warm_ = saved.pressure_warm;
+  impulse_ = saved.impulse;
+  impulse_time_ = saved.impulse_time;
+  last_dt_ = saved.last_dt;
+  prepared_ = false;
+}
+
+template <int Dim>
+DfsphStepStats TimeStepDfsph<Dim>::advance(double t, double dt, int halvings) {
+  // A step whose positions end above the tolerance (or not finite) is taken again as two
+  // halves, down to dt / 2^max_halvings: from rest the CFL step is the free-fall one (about
+  // sqrt(cfl s / g), 10 ms on the dam break), and one solve would have to build the whole
+  // column's pressure with the first-order prediction of the density far off.
+  const Saved saved = save();
+  const DfsphStepStats whole = attempt(t, dt);
+  const bool met = whole.finite && !whole.pressure_cap_hit && !whole.divergence_cap_hit;
+  if (met || halvings == max_halvings) return whole;
+  restore(saved);
+  const double half = 0.5 * dt;
+  const DfsphStepStats first = advance(t, half, halvings + 1);
+  DfsphStepStats stats = first.finite ? advance(t + half, dt - half, halvings + 1) : first;
+  if (first.finite) {
+    stats.pressure_iterations += first.pressure_iterations;
+    stats.divergence_iterations += first.divergence_iterations;
+    stats.density_corrections += first.density_corrections;
+    stats.wall_contacts += first.wall_contacts;
+    stats.rejected += first.rejected;
+    stats.substeps += first.substeps;
+  }
+  // The rejected attempt's work counts too.
+  stats.pressure_iterations += whole.pressure_iterations;
+  stats.divergence_iterations += whole.divergence_iterations;
+  stats.density_corrections += whole.density_corrections;
+  ++stats.rejected;
+  return stats;
+}
+
+template <int Dim>
+DfsphStepStats TimeStepDfsph<Dim>::attempt(double t, double dt) {
   prepare(t);
   DfsphStepStats stats;
   const int n = world_.fluid.size();
@@ -320,7 +378,40 @@ DfsphStepStats TimeStepDfsph<Dim>::step(double t, double dt) {
 }
 
 template <int Dim>
+int TimeStepDfsph<Dim>::keep_off_walls(double t, double dt) {
+  // The samples hold a particle off a wall only through its density. One short of fluid
+  // neighbours (a front sliding on the floor, a splash, the column's corner) stays below rho0
+  // and the density solve lets it close in until the samples make its density up: a lone
+  // particle beside a flat wall reaches rho0 only 0.06 s behind the wall plane. So the step
+  // also keeps every particle `clearance` off each collider face at its end, removing the
+  // approach that would take it closer (an inelastic contact; the fluid's first row at rest
+  // is at s / 2, twice as far, so a still or pressed fluid never meets it).
+  const double clearance = 0.25 * world_.spacing;
+  const Points<Dim>& x = world_.fluid.position;
+  Points<Dim>& v = world_.fluid.velocity;
+  const int n = world_.fluid.size();
+  int contacts = 0;
+#pragma omp parallel for schedule(static) reduction(+ : contacts)
+  for (int i = 0; i < n; ++i) {
+    bool touched = false;
+    for (const Collider<Dim>& c : world_.colliders) {
+      for (int f = 0; f < c.face_count(); ++f) {
+        Vec<Dim> normal;
+        const double d = c.distance(f, x.col(i), t, &normal);
+        const double reached = d + dt * (v.col(i) - c.velocity).dot(normal);
+        if (reached >= clearance) continue;
+        v.col(i) += (clearance - reached) / dt * normal;
+        touched = true;
+      }
+    }
+    contacts += touched;
+  }
+  return contacts;
+}
+
+template <int Dim>
 bool TimeStepDfsph<Dim>::move(double t, double dt, DfsphStepStats& stats) {
+  stats.wall_contacts = keep_off_walls(t, dt);
   advance_positions(world_, now_->fluid(), density_, settings_.xsph, dt);
   const StepEnd end = end_of_step(world_, t + dt);
   stats.finite = end.finite;

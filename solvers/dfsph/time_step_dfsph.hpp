@@ -25,6 +25,7 @@
 //   1 / alpha_i = (g_f + 2 g_b) . (g_f + g_b) + sum_j |V_j grad W_ij|^2,
 //   g_f = sum_j V_j grad W_ij, g_b = sum_b V_b grad W_ib.
 
+#include <limits>
 #include <vector>
 
 #include "scenes/scene.hpp"  // DfsphSettings: the scene's section solvers.dfsph
@@ -41,6 +42,9 @@ struct DfsphStepStats : ExplicitStepStats {
   int pressure_iterations = 0, divergence_iterations = 0;
   bool pressure_cap_hit = false, divergence_cap_hit = false;
   int density_corrections = 0;  // re-solves after the density check of the new positions
+  int wall_contacts = 0;        // particles whose approach to a wall the step removed
+  int substeps = 1;             // the step was taken in this many pieces ...
+  int rejected = 0;             // ... after this many attempts above the tolerance
 };
 
 template <int Dim>
@@ -50,10 +54,13 @@ class TimeStepDfsph {
   TimeStepDfsph(World<Dim>& world, const DfsphSettings& settings, double step_cap);
 
   /// h = cfl s / max_i |v_i + h' a_i| (a: the last step's non-pressure acceleration, h' its
-  /// step), at most max_dt.
+  /// step), at most max_dt; after a step that had to be halved, at most its last piece, the
+  /// limit growing by half of itself per step.
   double stable_dt();
 
-  /// Advances the world by dt from simulated time t (colliders at t + dt at the end).
+  /// Advances the world by dt from simulated time t (colliders at t + dt at the end), in
+  /// halves (recursively, up to 2^max_halvings pieces) where a whole step ends above the
+  /// tolerance.
   DfsphStepStats step(double t, double dt);
 
   /// Density of the current state and the mean pressure since the previous call (see above).
@@ -65,6 +72,18 @@ class TimeStepDfsph {
   /// Which of the two solves an iteration serves.
   enum class Solve { divergence, density };
 
+  /// What a rejected attempt restores.
+  struct Saved {
+    Points<Dim> position, velocity, acceleration;
+    std::vector<double> kappa_divergence, pressure_warm, impulse;
+    double impulse_time, last_dt;
+  };
+  static constexpr int max_halvings = 4;
+
+  Saved save() const;
+  void restore(const Saved& saved);
+  DfsphStepStats advance(double t, double dt, int halvings);
+  DfsphStepStats attempt(double t, double dt);
   void prepare(double t);
   void compute_factors();
   void follow_reordering();
@@ -75,6 +94,7 @@ class TimeStepDfsph {
               int min_iterations, int max_iterations, double& error, bool& cap_hit);
   void apply(const std::vector<double>& delta_kappa, double dt);
   void add_non_pressure(double dt);
+  int keep_off_walls(double t, double dt);
   bool move(double t, double dt, DfsphStepStats& stats);
   void move_and_check(double t, double dt, DfsphStepStats& stats);
 
@@ -104,6 +124,7 @@ class TimeStepDfsph {
   std::vector<double> impulse_;  // sum over the steps since evaluate() of (kappa + kappa_v) h
   double impulse_time_ = 0;
   double last_dt_ = 0, time_ = 0;
+  double step_limit_ = std::numeric_limits<double>::infinity();  // after halved steps
 };
 
 }  // namespace ipsph
