@@ -84,7 +84,7 @@ TEST_P(Resume, FromTheLastCheckpointRedoesTheEndExactly) {
   expect_same_run(a, b);
 }
 
-INSTANTIATE_TEST_SUITE_P(BothSolvers, Resume, ::testing::Values("ip", "wcsph"));
+INSTANTIATE_TEST_SUITE_P(EverySolver, Resume, ::testing::Values("ip", "wcsph", "dfsph"));
 
 TEST(Resume, WithoutACheckpointIsBadInput) {
   TempFolder folder;

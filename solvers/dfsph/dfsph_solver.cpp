@@ -31,6 +31,19 @@ struct IterationTally {
     max_divergence = std::max(max_divergence, s.divergence_iterations);
   }
   double mean(long total) const { return steps > 0 ? static_cast<double>(total) / steps : 0.0; }
+
+  nlohmann::json to_json() const {
+    return {steps,       pressure,      divergence,   pressure_cap_hits, divergence_cap_hits,
+            corrections, rejected,      substeps,     wall_contacts,     max_pressure,
+            max_divergence};
+  }
+  void from_json(const nlohmann::json& j) {
+    std::vector<long> v = j.get<std::vector<long>>();
+    steps = v.at(0), pressure = v.at(1), divergence = v.at(2), pressure_cap_hits = v.at(3);
+    divergence_cap_hits = v.at(4), corrections = v.at(5), rejected = v.at(6);
+    substeps = v.at(7), wall_contacts = v.at(8);
+    max_pressure = static_cast<int>(v.at(9)), max_divergence = static_cast<int>(v.at(10));
+  }
 };
 
 }  // namespace
@@ -62,6 +75,14 @@ class DfsphSolver : public Solver<Dim> {
 
   void fields(std::vector<double>& density, std::vector<double>& pressure) override {
     stepper_.evaluate(density, pressure);
+  }
+  void save_state(nlohmann::json& state) const override {
+    state["stepper"] = stepper_.save_state();
+    state["tally"] = tally_.to_json();
+  }
+  void load_state(const nlohmann::json& state) override {
+    stepper_.load_state(state.at("stepper"));
+    tally_.from_json(state.at("tally"));
   }
   std::vector<std::string> extra_columns() const override {
     return {"pressure_iterations", "divergence_iterations", "cfl", "iteration_cap_hit",

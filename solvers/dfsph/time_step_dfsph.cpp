@@ -490,6 +490,43 @@ void TimeStepDfsph<Dim>::evaluate(std::vector<double>& density, std::vector<doub
   impulse_time_ = 0;
 }
 
+namespace {
+std::vector<double> flat(const Eigen::MatrixXd& m) { return {m.data(), m.data() + m.size()}; }
+}  // namespace
+
+template <int Dim>
+nlohmann::json TimeStepDfsph<Dim>::save_state() const {
+  nlohmann::json state;
+  state["ids"] = ids_;
+  state["kappa_divergence"] = kappa_divergence_;
+  state["pressure_warm"] = pressure_warm_;
+  state["impulse"] = impulse_;
+  state["impulse_time"] = impulse_time_;
+  state["acceleration"] = flat(acceleration_);
+  state["last_dt"] = last_dt_;
+  state["time"] = time_;
+  // JSON has no infinity: -1 is "no limit".
+  state["step_limit"] = std::isfinite(step_limit_) ? step_limit_ : -1.0;
+  return state;
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::load_state(const nlohmann::json& state) {
+  ids_ = state.at("ids").get<std::vector<int>>();
+  kappa_divergence_ = state.at("kappa_divergence").get<std::vector<double>>();
+  pressure_warm_ = state.at("pressure_warm").get<std::vector<double>>();
+  impulse_ = state.at("impulse").get<std::vector<double>>();
+  impulse_time_ = state.at("impulse_time").get<double>();
+  const std::vector<double> a = state.at("acceleration").get<std::vector<double>>();
+  acceleration_ = Eigen::Map<const Points<Dim>>(a.data(), Dim, static_cast<int>(a.size()) / Dim);
+  last_dt_ = state.at("last_dt").get<double>();
+  time_ = state.at("time").get<double>();
+  const double limit = state.at("step_limit").get<double>();
+  step_limit_ = limit >= 0 ? limit : std::numeric_limits<double>::infinity();
+  kappa_.assign(ids_.size(), 0.0);
+  prepared_ = false;
+}
+
 template class TimeStepDfsph<2>;
 template class TimeStepDfsph<3>;
 

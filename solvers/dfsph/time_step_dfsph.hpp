@@ -26,6 +26,7 @@
 //   g_f = sum_j V_j grad W_ij, g_b = sum_b V_b grad W_ib.
 
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "scenes/scene.hpp"  // DfsphSettings: the scene's section solvers.dfsph
@@ -67,6 +68,12 @@ class TimeStepDfsph {
   void evaluate(std::vector<double>& density, std::vector<double>& pressure);
 
   double sound_speed() const { return sound_speed_; }
+
+  /// What the next step depends on beyond the world's particles (warm starts, the pressure
+  /// average, the CFL and step-limit history), for a checkpoint: load_state on a stepper built
+  /// for the same scene, with the world restored, continues bit for bit.
+  nlohmann::json save_state() const;
+  void load_state(const nlohmann::json& state);
 
  private:
   /// Which of the two solves an iteration serves.
