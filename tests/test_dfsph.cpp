@@ -76,8 +76,8 @@ TEST(Dfsph, StillTankPressureAgainstHydrostatic) {
   // 20 x 20 particles in a 0.05 m tank, 0.5 s, steps of at most 1 ms, laminar viscosity
   // 5e-4 m^2/s to damp the lattice rearranging. The pressure is the mean over the last
   // 0.05 s (what the frames report, time_step_dfsph.hpp). The target is an RMS
-  // error of 2 %; this solver does not reach it: measured 6.5 % (max speed 0.05 m/s), bound
-  // with a factor 2 of margin; the gap is reported in docs/solver.md.
+  // error of 2 %; this solver does not reach it: measured 6.7 % (max speed 0.03 m/s), bound
+  // at 10 %; the gap and its cause are in docs/solver.md.
   OneThread threads;
   const double width = 0.05, depth = 0.05, rho0 = 1000, g = 9.81;
   Scene scene = still_tank(width, depth, 0.0025);
@@ -107,7 +107,7 @@ TEST(Dfsph, StillTankPressureAgainstHydrostatic) {
   const double max_speed = world.fluid.velocity.colwise().norm().maxCoeff();
   RecordProperty("pressure_rms_error", std::to_string(error));
   RecordProperty("max_speed", std::to_string(max_speed));
-  EXPECT_LT(error, 0.13);
+  EXPECT_LT(error, 0.10);
   EXPECT_GT(world.fluid.position.row(1).minCoeff(), 0.0);
   EXPECT_LT(world.fluid.position.row(1).maxCoeff(), 1.6 * depth);
 }

@@ -33,9 +33,8 @@ struct IterationTally {
   double mean(long total) const { return steps > 0 ? static_cast<double>(total) / steps : 0.0; }
 
   nlohmann::json to_json() const {
-    return {steps,       pressure,      divergence,   pressure_cap_hits, divergence_cap_hits,
-            corrections, rejected,      substeps,     wall_contacts,     max_pressure,
-            max_divergence};
+    return {steps,    pressure, divergence,    pressure_cap_hits, divergence_cap_hits, corrections,
+            rejected, substeps, wall_contacts, max_pressure,      max_divergence};
   }
   void from_json(const nlohmann::json& j) {
     std::vector<long> v = j.get<std::vector<long>>();
@@ -67,8 +66,10 @@ class DfsphSolver : public Solver<Dim> {
     r.extra = {static_cast<double>(s.pressure_iterations),
                static_cast<double>(s.divergence_iterations),
                dt > 0 ? s.max_speed * dt / world_.support_radius() : 0.0,
-               s.pressure_cap_hit || s.divergence_cap_hit ? 1.0 : 0.0, s.predicted_density_error,
-               static_cast<double>(s.substeps), static_cast<double>(s.wall_contacts)};
+               s.pressure_cap_hit || s.divergence_cap_hit ? 1.0 : 0.0,
+               s.predicted_density_error,
+               static_cast<double>(s.substeps),
+               static_cast<double>(s.wall_contacts)};
     r.cap_hit = s.pressure_cap_hit || s.divergence_cap_hit;
     return r;
   }
@@ -85,8 +86,9 @@ class DfsphSolver : public Solver<Dim> {
     tally_.from_json(state.at("tally"));
   }
   std::vector<std::string> extra_columns() const override {
-    return {"pressure_iterations", "divergence_iterations", "cfl", "iteration_cap_hit",
-            "predicted_density_error", "substeps", "wall_contacts"};
+    return {"pressure_iterations", "divergence_iterations",   "cfl",
+            "iteration_cap_hit",   "predicted_density_error", "substeps",
+            "wall_contacts"};
   }
   void add_summary(nlohmann::json& summary) const override {
     const IterationTally& y = tally_;

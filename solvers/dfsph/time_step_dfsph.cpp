@@ -14,7 +14,7 @@ namespace {
 // A sample pushes with twice the particle's own stiffness: the pair form of WCSPH, the sample
 // mirroring kappa_i (Akinci et al. 2012 use it once, as the reference implementation does; with
 // that the dam break's front ran through the far wall: 47 000 particle-steps outside against
-// 1 200, docs/solver.md).
+// 1 200 before the contact condition of keep_off_walls, docs/solver.md).
 constexpr double wall_factor = 2.0;
 
 /// Points of the lattice s Z^Dim other than 0 within the support radius: the neighbour count
@@ -295,8 +295,10 @@ DfsphStepStats TimeStepDfsph<Dim>::step(double t, double dt) {
 
 template <int Dim>
 typename TimeStepDfsph<Dim>::Saved TimeStepDfsph<Dim>::save() const {
-  return {world_.fluid.position, world_.fluid.velocity, acceleration_, kappa_divergence_,
-          pressure_warm_, impulse_, impulse_time_, last_dt_};
+  return {world_.fluid.position, world_.fluid.velocity,
+          acceleration_,         kappa_divergence_,
+          pressure_warm_,        impulse_,
+          impulse_time_,         last_dt_};
 }
 
 template <int Dim>

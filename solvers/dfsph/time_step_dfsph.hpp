@@ -11,16 +11,21 @@
 //     terms WCSPH uses), v* = v + h a;
 //  4. constant-density solve: v* is corrected until the mean predicted compression
 //     max(rho*_i / rho0 - 1, 0), rho*_i = rho_i + h D rho_i / Dt, is below max_density_error;
-//  5. x^{n+1} = x^n + h v^{n+1} (optionally XSPH-smoothed).
+//  5. the approach to any collider face that would end closer than s/4 is removed (a contact:
+//     the samples alone let a particle short of neighbours reach the wall, time_step_dfsph.cpp);
+//  6. x^{n+1} = x^n + h v^{n+1} (optionally XSPH-smoothed); a step whose positions end above
+//     max_density_error is undone and taken as two halves (recursively, at most 16 pieces).
 // Both solves are Jacobi iterations on a per-particle stiffness kappa_i >= 0 that only add
 // where a particle is predicted compressed, warm-started with what the previous step's
 // iterations added (as the reference implementation does). The pressure acceleration is symmetric,
 //   a_i = - sum_j V_j (kappa_i + kappa_j) grad W_ij - sum_b V_b 2 kappa_i grad W_ib,
 // V = m / rho0, the boundary samples (Akinci et al. 2012) in WCSPH's pair form: a sample
 // mirrors the particle's own kappa (time_step_dfsph.cpp says why). kappa_i = rho0 p_i /
-// rho_i^2; the pressure reported is p_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over
-// the steps since the last report of both solves' kappa (each is a pressure impulse: the mean
-// is what balances gravity in a still tank, where one step's kappa swings with the warm start).
+// rho_i^2. DFSPH has no equation of state: the pressure it writes (frames, metrics) is
+// p_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over the report interval (the steps
+// since the last evaluate()) of both solves' kappa weighted by the step (each is a pressure
+// impulse: the mean is what balances gravity in a still tank, where one step's kappa swings
+// with the warm start); 0 where no solve acted.
 // alpha_i is the exact diagonal of that Jacobi system, samples included:
 //   1 / alpha_i = (g_f + 2 g_b) . (g_f + g_b) + sum_j |V_j grad W_ij|^2,
 //   g_f = sum_j V_j grad W_ij, g_b = sum_b V_b grad W_ib.
