@@ -11,20 +11,27 @@
 //     terms WCSPH uses), v* = v + h a;
 //  4. constant-density solve: v* is corrected until the mean predicted compression
 //     max(rho*_i / rho0 - 1, 0), rho*_i = rho_i + h D rho_i / Dt, is below max_density_error;
-//  5. x^{n+1} = x^n + h v^{n+1} (optionally XSPH-smoothed).
+//  5. the approach to any collider face that would end closer than s/4 is removed (a contact:
+//     the samples alone let a particle short of neighbours reach the wall, time_step_dfsph.cpp);
+//  6. x^{n+1} = x^n + h v^{n+1} (optionally XSPH-smoothed); a step whose positions end above
+//     max_density_error is undone and taken as two halves (recursively, at most 16 pieces).
 // Both solves are Jacobi iterations on a per-particle stiffness kappa_i >= 0 that only add
 // where a particle is predicted compressed, warm-started with what the previous step's
 // iterations added (as the reference implementation does). The pressure acceleration is symmetric,
 //   a_i = - sum_j V_j (kappa_i + kappa_j) grad W_ij - sum_b V_b 2 kappa_i grad W_ib,
 // V = m / rho0, the boundary samples (Akinci et al. 2012) in WCSPH's pair form: a sample
 // mirrors the particle's own kappa (time_step_dfsph.cpp says why). kappa_i = rho0 p_i /
-// rho_i^2; the pressure reported is p_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over
-// the steps since the last report of both solves' kappa (each is a pressure impulse: the mean
-// is what balances gravity in a still tank, where one step's kappa swings with the warm start).
+// rho_i^2. DFSPH has no equation of state: the pressure it writes (frames, metrics) is
+// p_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over the report interval (the steps
+// since the last evaluate()) of both solves' kappa weighted by the step (each is a pressure
+// impulse: the mean is what balances gravity in a still tank, where one step's kappa swings
+// with the warm start); 0 where no solve acted.
 // alpha_i is the exact diagonal of that Jacobi system, samples included:
 //   1 / alpha_i = (g_f + 2 g_b) . (g_f + g_b) + sum_j |V_j grad W_ij|^2,
 //   g_f = sum_j V_j grad W_ij, g_b = sum_b V_b grad W_ib.
 
+#include <limits>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "scenes/scene.hpp"  // DfsphSettings: the scene's section solvers.dfsph
@@ -41,6 +48,9 @@ struct DfsphStepStats : ExplicitStepStats {
   int pressure_iterations = 0, divergence_iterations = 0;
   bool pressure_cap_hit = false, divergence_cap_hit = false;
   int density_corrections = 0;  // re-solves after the density check of the new positions
+  int wall_contacts = 0;        // particles whose approach to a wall the step removed
+  int substeps = 1;             // the step was taken in this many pieces ...
+  int rejected = 0;             // ... after this many attempts above the tolerance
 };
 
 template <int Dim>
@@ -50,10 +60,13 @@ class TimeStepDfsph {
   TimeStepDfsph(World<Dim>& world, const DfsphSettings& settings, double step_cap);
 
   /// h = cfl s / max_i |v_i + h' a_i| (a: the last step's non-pressure acceleration, h' its
-  /// step), at most max_dt.
+  /// step), at most max_dt; after a step that had to be halved, at most its last piece, the
+  /// limit growing by half of itself per step.
   double stable_dt();
 
-  /// Advances the world by dt from simulated time t (colliders at t + dt at the end).
+  /// Advances the world by dt from simulated time t (colliders at t + dt at the end), in
+  /// halves (recursively, up to 2^max_halvings pieces) where a whole step ends above the
+  /// tolerance.
   DfsphStepStats step(double t, double dt);
 
   /// Density of the current state and the mean pressure since the previous call (see above).
@@ -61,10 +74,28 @@ class TimeStepDfsph {
 
   double sound_speed() const { return sound_speed_; }
 
+  /// What the next step depends on beyond the world's particles (warm starts, the pressure
+  /// average, the CFL and step-limit history), for a checkpoint: load_state on a stepper built
+  /// for the same scene, with the world restored, continues bit for bit.
+  nlohmann::json save_state() const;
+  void load_state(const nlohmann::json& state);
+
  private:
   /// Which of the two solves an iteration serves.
   enum class Solve { divergence, density };
 
+  /// What a rejected attempt restores.
+  struct Saved {
+    Points<Dim> position, velocity, acceleration;
+    std::vector<double> kappa_divergence, pressure_warm, impulse;
+    double impulse_time, last_dt;
+  };
+  static constexpr int max_halvings = 4;
+
+  Saved save() const;
+  void restore(const Saved& saved);
+  DfsphStepStats advance(double t, double dt, int halvings);
+  DfsphStepStats attempt(double t, double dt);
   void prepare(double t);
   void compute_factors();
   void follow_reordering();
@@ -75,6 +106,7 @@ class TimeStepDfsph {
               int min_iterations, int max_iterations, double& error, bool& cap_hit);
   void apply(const std::vector<double>& delta_kappa, double dt);
   void add_non_pressure(double dt);
+  int keep_off_walls(double t, double dt);
   bool move(double t, double dt, DfsphStepStats& stats);
   void move_and_check(double t, double dt, DfsphStepStats& stats);
 
@@ -104,6 +136,7 @@ class TimeStepDfsph {
   std::vector<double> impulse_;  // sum over the steps since evaluate() of (kappa + kappa_v) h
   double impulse_time_ = 0;
   double last_dt_ = 0, time_ = 0;
+  double step_limit_ = std::numeric_limits<double>::infinity();  // after halved steps
 };
 
 }  // namespace ipsph
