@@ -1,7 +1,8 @@
 // Benchmarks of one Newton iteration of the IP solver, by part: neighbours and densities,
 // gradient + Hessian assembly, factorization (full H and Schur S), solve, one line-search
-// energy evaluation. 2D at 10^3, 10^4, 10^5 particles; 3D at 10^3, 10^4 (10^5 full H in 3D
-// does not fit a laptop: docs/design.md §2b). Every particle is compressed (the expensive case).
+// energy evaluation; and of the Schur path's parts alone: forming S, factorizing S. 2D at 10^3,
+// 10^4, 10^5 particles; 3D at 10^3, 10^4 (10^5 full H in 3D does not fit a laptop:
+// docs/design.md §2b). Every particle is compressed (the expensive case).
 // Run: ./build/ipsph_bench --benchmark_filter=Ip
 #include <benchmark/benchmark.h>
 
@@ -73,6 +74,36 @@ void BM_IpFactorizeAndSolve(benchmark::State& state) {
   state.counters["nnz_per_row"] = 2.0 * timings.last_nonzeros / std::max(1, timings.last_size);
 }
 
+/// Forming S = W_a^{-1} + R_a B^{-1} R_a^T alone; range(1) = 1: on the pattern of the previous
+/// iteration (values refilled in place), 0: pattern built afresh every time.
+template <int Dim>
+void BM_IpSchurFormation(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  const bool reuse = state.range(1) != 0;
+  SchurSystem system;
+  for (auto _ : state) {
+    if (!reuse) system = SchurSystem();
+    form_schur_system(f.hessian, system);
+    benchmark::DoNotOptimize(system.S.valuePtr());
+  }
+  state.counters["particles"] = f.world.fluid.size();
+  state.counters["unknowns"] = system.size();
+  state.counters["nnz_per_row"] = static_cast<double>(system.S.nonZeros()) / std::max(1, system.size());
+}
+
+/// The numeric Cholesky of S alone (symbolic analysis reused, as on an unchanged pattern).
+template <int Dim>
+void BM_IpSchurFactorization(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  SchurSystem system;
+  form_schur_system(f.hessian, system);
+  SparseCholesky cholesky;
+  LinearSolveTimings timings;
+  for (auto _ : state) benchmark::DoNotOptimize(cholesky.factorize(system.S, timings));
+  state.counters["unknowns"] = system.size();
+  state.counters["analyses"] = timings.analyses;
+}
+
 template <int Dim>
 void BM_IpLineSearchEvaluation(benchmark::State& state) {
   NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
@@ -95,5 +126,12 @@ void BM_IpLineSearchEvaluation(benchmark::State& state) {
 
 IPSPH_IP_BENCH(2, Arg(1000)->Arg(10000)->Arg(100000));
 IPSPH_IP_BENCH(3, Arg(1000)->Arg(10000));
+
+#define IPSPH_SCHUR_BENCH(Dim, ...)                                                                   \
+  BENCHMARK(BM_IpSchurFormation<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
+  BENCHMARK(BM_IpSchurFactorization<Dim>)->ArgsProduct({{__VA_ARGS__}})->Unit(benchmark::kMillisecond)
+
+IPSPH_SCHUR_BENCH(2, 1000, 10000, 100000);
+IPSPH_SCHUR_BENCH(3, 1000, 10000);
 
 }  // namespace ipsph

@@ -27,6 +27,7 @@ IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
   if (world.has_gravity()) add_term(std::make_unique<GravityEnergy<Dim>>(mass, world.gravity), true);
   BulkSettings bulk = settings.bulk;
   bulk.monotone_active_set = settings.monotone_active_set;
+  bulk.fixed_rows = settings.fixed_rows;
   if (settings.linearized_bulk) {
     add_term(std::make_unique<LinearizedBulkEnergy<Dim>>(world, bulk), true);
     standalone_bulk_ = std::make_unique<BulkEnergy<Dim>>(bulk);
@@ -57,13 +58,24 @@ void IncrementalPotential<Dim>::begin_step(const Points<Dim>& position, const Po
   for (WeightedTerm& t : terms_) t.term->begin_step(step);
   prediction_ = position + dt * velocity;
   if (world_.has_gravity()) prediction_.colwise() += dt * dt * world_.gravity;
+  // The states depend on the time only through moving colliders: with fixed ones the state
+  // at x^n (built for the viscosity solve) stays valid for the new step.
+  if (world_.has_moving_colliders()) state_.valid = probe_.valid = false;
   state_.time = probe_.time = time_next;
-  state_.valid = probe_.valid = false;
 }
 
 template <int Dim>
 const ParticleState<Dim>& IncrementalPotential<Dim>::state_at(const Points<Dim>& x) {
-  if (!state_.valid || state_.position.cols() != x.cols() || state_.position != x) state_.update(x);
+  auto at = [&](const ParticleState<Dim>& s) {
+    return s.valid && s.position.cols() == x.cols() && s.position == x;
+  };
+  if (at(state_)) return state_;
+  // The stop test's probe at x + p is where a full Newton step lands: take it over.
+  if (at(probe_)) {
+    std::swap(state_, probe_);
+    return state_;
+  }
+  state_.update(x);
   return state_;
 }
 

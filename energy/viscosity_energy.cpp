@@ -5,7 +5,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "energy/assembly.hpp"
 
 namespace ipsph {
 
@@ -18,38 +17,51 @@ Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim
   const double eps2 = 0.01 * smoothing * smoothing;
   const double factor = 2.0 * (Dim + 2) * viscosity_;
   const Points<Dim>& x = state.position;
-  ThreadTriplets triplets;
-  auto coefficient = [&](const Vec<Dim>& r, double partner_mass, Vec<Dim>& dir) {
+  auto block = [&](const Vec<Dim>& r, double partner_mass) -> Mat<Dim> {
     const double len = r.norm();
-    if (len <= 0) return 0.0;
-    dir = r / len;
-    return -factor * m * partner_mass / rho0 * world.kernel.radial(len).first * len / (len * len + eps2);
+    if (len <= 0) return Mat<Dim>::Zero();
+    const Vec<Dim> dir = r / len;
+    const double k = -factor * m * partner_mass / rho0 * world.kernel.radial(len).first * len / (len * len + eps2);
+    return k * dir * dir.transpose();
   };
+  // Written straight into compressed columns (K is symmetric, so column block i holds the
+  // blocks of row block i): block column i has the blocks of i and of its neighbours, in
+  // index order (neighbour lists are sorted; i is merged in).
+  const NeighborList& near = state.fluid_neighbors;
+  Eigen::SparseMatrix<double> K(Dim * n, Dim * n);
+  K.resizeNonZeros(static_cast<long>(Dim) * Dim * (n + static_cast<long>(near.index.size())));
+  int* outer = K.outerIndexPtr();
+  outer[0] = 0;
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < Dim; ++c) outer[Dim * i + c + 1] = outer[Dim * i + c] + Dim * (near.count(i) + 1);
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
+    // Each pair once from each side: +k on (i,i) and -k on (i,j).
     Mat<Dim> self = Mat<Dim>::Zero();
-    // Each pair once from each side: row i gets +k on (i,i) and -k on (i,j).
-    state.fluid_neighbors.for_each(i, [&](int j) {
-      Vec<Dim> dir = Vec<Dim>::Zero();
-      const double k = coefficient(Vec<Dim>(x.col(i) - x.col(j)), m, dir);
-      const Mat<Dim> block = k * dir * dir.transpose();
-      self += block;
-      triplets.add<Dim>(i, j, Mat<Dim>(-block));
+    int slot = 0, self_slot = -1;
+    auto put = [&](int j, const Mat<Dim>& value) {
+      for (int c = 0; c < Dim; ++c)
+        for (int r = 0; r < Dim; ++r) {
+          const int p = outer[Dim * i + c] + Dim * slot + r;
+          K.innerIndexPtr()[p] = Dim * j + r;
+          K.valuePtr()[p] = value(r, c);
+        }
+      ++slot;
+    };
+    near.for_each(i, [&](int j) {
+      if (self_slot < 0 && j > i) self_slot = slot++;
+      const Mat<Dim> b = block(Vec<Dim>(x.col(i) - x.col(j)), m);
+      self += b;
+      put(j, Mat<Dim>(-b));
     });
-    if (state.has_boundary()) {
+    if (state.has_boundary())
       state.boundary_neighbors.for_each(i, [&](int b) {
-        Vec<Dim> dir = Vec<Dim>::Zero();
-        const double k = coefficient(Vec<Dim>(x.col(i) - state.boundary().position.col(b)),
-                                     rho0 * world.boundary.volume[b], dir);
-        self += k * dir * dir.transpose();
+        self += block(Vec<Dim>(x.col(i) - state.boundary().position.col(b)), rho0 * world.boundary.volume[b]);
       });
-    }
-    triplets.add<Dim>(i, i, self);
+    if (self_slot < 0) self_slot = slot;
+    slot = self_slot;
+    put(i, self);
   }
-  std::vector<Eigen::Triplet<double>> all;
-  triplets.gather(all);
-  Eigen::SparseMatrix<double> K(Dim * n, Dim * n);
-  K.setFromTriplets(all.begin(), all.end());
   return K;
 }
 

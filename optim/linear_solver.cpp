@@ -1,6 +1,7 @@
 #include "optim/linear_solver.hpp"
 
 #include <Eigen/Dense>
+#include <amd.h>
 #include <omp.h>
 #include <chrono>
 #include <stdexcept>
@@ -45,6 +46,61 @@ class SerialBelow {
 constexpr int serial_threshold = 50000;
 }  // namespace
 
+void SparseCholesky::order(const Eigen::SparseMatrix<double>& A) {
+  const int n = static_cast<int>(A.rows());
+  std::vector<int> perm(n);
+  const int status = amd_order(n, A.outerIndexPtr(), A.innerIndexPtr(), perm.data(), nullptr, nullptr);
+  if (status != AMD_OK && status != AMD_OK_BUT_JUMBLED)
+    for (int k = 0; k < n; ++k) perm[k] = k;
+  inverse_.resize(n);
+  for (int k = 0; k < n; ++k) inverse_[perm[k]] = k;
+  ++orderings_;
+}
+
+void SparseCholesky::permute_pattern(const Eigen::SparseMatrix<double>& A) {
+  // T = P A P^T with unsorted columns, then permuted_ = T^T, sorted by construction (and
+  // equal to T, A being symmetric); position_ composes the two moves.
+  const int n = static_cast<int>(A.rows());
+  const long nnz = A.nonZeros();
+  const int* outer = A.outerIndexPtr();
+  const int* inner = A.innerIndexPtr();
+  std::vector<int> start(n + 1, 0);
+  for (int j = 0; j < n; ++j) start[inverse_[j] + 1] = outer[j + 1] - outer[j];
+  for (int c = 0; c < n; ++c) start[c + 1] += start[c];
+  std::vector<int> t_row(nnz), t_of(nnz);
+  for (int j = 0; j < n; ++j) {
+    int q = start[inverse_[j]];
+    for (int p = outer[j]; p < outer[j + 1]; ++p, ++q) {
+      t_row[q] = inverse_[inner[p]];
+      t_of[p] = q;
+    }
+  }
+  std::vector<int> row_count(n + 1, 0);
+  for (long q = 0; q < nnz; ++q) ++row_count[t_row[q] + 1];
+  for (int r = 0; r < n; ++r) row_count[r + 1] += row_count[r];
+  permuted_.resize(n, n);
+  permuted_.resizeNonZeros(nnz);
+  std::copy(row_count.begin(), row_count.end(), permuted_.outerIndexPtr());
+  std::vector<int> transposed(nnz);
+  for (int c = 0; c < n; ++c)
+    for (int q = start[c]; q < start[c + 1]; ++q) {
+      const int at = row_count[t_row[q]]++;
+      permuted_.innerIndexPtr()[at] = c;
+      transposed[q] = at;
+    }
+  position_.resize(nnz);
+  for (long p = 0; p < nnz; ++p) position_[p] = transposed[t_of[p]];
+}
+
+double SparseCholesky::analyse() {
+  cholmod_common& c = llt_.cholmod();
+  c.nmethods = 1;
+  c.method[0].ordering = CHOLMOD_NATURAL;  // permuted_ is already in the fill-reducing order
+  c.postorder = 1;
+  llt_.analyzePattern(permuted_);
+  return c.lnz;
+}
+
 bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings) {
   const int n = static_cast<int>(A.rows());
   const SerialBelow serial(n, serial_threshold);
@@ -54,14 +110,27 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
                     std::equal(inner_.begin(), inner_.end(), A.innerIndexPtr());
   if (!same) {
     const auto start = Clock::now();
-    llt_.analyzePattern(A);
+    const bool fresh = static_cast<int>(inverse_.size()) != n;
+    if (fresh) order(A);
+    permute_pattern(A);
+    double lnz = analyse();
+    if (!fresh && lnz > reorder_growth * ordered_lnz_) {
+      order(A);
+      permute_pattern(A);
+      lnz = analyse();
+      ordered_lnz_ = lnz;
+    }
+    if (fresh) ordered_lnz_ = lnz;
     timings.analysis_s += seconds_since(start);
     outer_.assign(A.outerIndexPtr(), A.outerIndexPtr() + n + 1);
     inner_.assign(A.innerIndexPtr(), A.innerIndexPtr() + A.nonZeros());
     analysed_ = true;
     ++timings.analyses;
   }
-  llt_.factorize(A);
+  const double* values = A.valuePtr();
+  double* target = permuted_.valuePtr();
+  for (long p = 0; p < A.nonZeros(); ++p) target[position_[p]] = values[p];
+  llt_.factorize(permuted_);
   ++timings.factorizations;
   timings.last_size = n;
   timings.last_nonzeros = (A.nonZeros() + n) / 2;
@@ -70,7 +139,12 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
 
 Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) const {
   const SerialBelow serial(static_cast<int>(b.size()), serial_threshold);
-  return llt_.solve(b);
+  Eigen::VectorXd permuted(b.size());
+  for (int i = 0; i < b.size(); ++i) permuted[inverse_[i]] = b[i];
+  const Eigen::VectorXd y = llt_.solve(permuted);
+  Eigen::VectorXd x(b.size());
+  for (int i = 0; i < b.size(); ++i) x[i] = y[inverse_[i]];
+  return x;
 }
 
 Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& h) {

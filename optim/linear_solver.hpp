@@ -31,17 +31,37 @@ struct LinearSolveTimings {
 /// CHOLMOD Cholesky of a sparse SPD matrix with symbolic-analysis reuse: supernodal LL^T
 /// (BLAS-3) where CHOLMOD predicts it pays, simplicial for small sparse factors, which measured
 /// 30 % faster on 10^3-particle Schur systems.
+///
+/// The fill-reducing ordering (AMD) is kept across pattern changes of a matrix of the same
+/// size: the Newton matrices of consecutive iterations differ by a few neighbour pairs, so the
+/// old ordering stays good, and a symbolic analysis in that ordering (CHOLMOD's natural
+/// ordering on P A P^T) costs a fraction of one that orders afresh. The ordering is recomputed
+/// when the size changes or the factor it gives has grown by more than `reorder_growth` over
+/// the factor right after ordering (docs/performance.md, "Direct path").
 class SparseCholesky {
  public:
+  static constexpr double reorder_growth = 1.25;
+
   /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD.
   bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings);
   Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
+  /// Symbolic analyses that computed a new ordering (of timings.analyses).
+  int orderings() const { return orderings_; }
 
  private:
+  void order(const Eigen::SparseMatrix<double>& A);
+  void permute_pattern(const Eigen::SparseMatrix<double>& A);
+  double analyse();  // of permuted_, natural ordering; returns nnz(L)
+
   // CHOLMOD_AUTO: supernodal LL^T where it pays (large or 3D matrices), simplicial below.
   Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> llt_;
-  std::vector<int> outer_, inner_;
+  std::vector<int> outer_, inner_;  // the pattern of A last analysed
   bool analysed_ = false;
+  std::vector<int> inverse_;        // position in the ordering of every row of A
+  std::vector<int> position_;       // entry of A -> its entry in permuted_
+  Eigen::SparseMatrix<double> permuted_;  // P A P^T
+  double ordered_lnz_ = 0;
+  int orderings_ = 0;
 };
 
 class NewtonStepSolver {

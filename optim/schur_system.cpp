@@ -1,41 +1,246 @@
 #include "optim/schur_system.hpp"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <stdexcept>
 
 namespace ipsph {
 
 namespace {
 
-/// Inverse of every diagonal block, as a sparse block-diagonal matrix.
-Eigen::SparseMatrix<double> block_diagonal_inverse(const Eigen::MatrixXd& blocks, int block_size) {
+using RowMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+/// B_inverse = blockdiag(B_i^{-1}), refilled in place when its structure already fits.
+template <int Size>
+void invert_blocks(const Eigen::MatrixXd& blocks, Eigen::SparseMatrix<double>& B) {
   const int n = static_cast<int>(blocks.cols());
-  Eigen::SparseMatrix<double> B(n, n);
-  B.reserve(Eigen::VectorXi::Constant(n, block_size));
-  for (int b = 0; b < n / block_size; ++b) {
-    const Eigen::MatrixXd inverse = blocks.middleCols(b * block_size, block_size).inverse();
-    for (int c = 0; c < block_size; ++c)
-      for (int r = 0; r < block_size; ++r)
-        B.insert(b * block_size + r, b * block_size + c) = inverse(r, c);
+  const bool fits = B.rows() == n && B.isCompressed() && B.nonZeros() == static_cast<long>(n) * Size;
+  if (!fits) {
+    B.resize(n, n);
+    B.reserve(Eigen::VectorXi::Constant(n, Size));
+    for (int c = 0; c < n; ++c)
+      for (int r = 0; r < Size; ++r) B.insert((c / Size) * Size + r, c) = 0.0;
+    B.makeCompressed();
   }
-  B.makeCompressed();
-  return B;
+  double* values = B.valuePtr();  // column c holds rows base .. base + Size - 1
+  for (int b = 0; b < n / Size; ++b) {
+    const Eigen::Matrix<double, Size, Size> inverse = blocks.template middleCols<Size>(b * Size).inverse();
+    for (int c = 0; c < Size; ++c)
+      for (int r = 0; r < Size; ++r) values[(b * Size + c) * Size + r] = inverse(r, c);
+  }
 }
 
-Eigen::SparseMatrix<double, Eigen::RowMajor> active_rows(const StructuredHessian& h,
-                                                         const std::vector<int>& active) {
-  const int m = static_cast<int>(active.size());
-  Eigen::SparseMatrix<double, Eigen::RowMajor> Ra(m, h.size());
-  long nnz = 0;
-  for (int r : active) nnz += h.rows.outerIndexPtr()[r + 1] - h.rows.outerIndexPtr()[r];
-  Ra.reserve(nnz);
-  for (int k = 0; k < m; ++k) {
-    Ra.startVec(k);
-    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(h.rows, active[k]); it; ++it)
-      Ra.insertBack(k, it.col()) = it.value();
+void invert_blocks_dynamic(const Eigen::MatrixXd& blocks, int size, Eigen::SparseMatrix<double>& B) {
+  const int n = static_cast<int>(blocks.cols());
+  B.resize(n, n);
+  B.reserve(Eigen::VectorXi::Constant(n, size));
+  for (int b = 0; b < n / size; ++b) {
+    const Eigen::MatrixXd inverse = blocks.middleCols(b * size, size).inverse();
+    for (int c = 0; c < size; ++c)
+      for (int r = 0; r < size; ++r) B.insert(b * size + r, b * size + c) = inverse(r, c);
   }
-  Ra.finalize();
-  return Ra;
+  B.makeCompressed();
+}
+
+void block_diagonal_inverse(const Eigen::MatrixXd& blocks, int size, Eigen::SparseMatrix<double>& B) {
+  if (size == 1) return invert_blocks<1>(blocks, B);
+  if (size == 2) return invert_blocks<2>(blocks, B);
+  if (size == 3) return invert_blocks<3>(blocks, B);
+  invert_blocks_dynamic(blocks, size, B);
+}
+
+/// RB's structure: every node a row of R touches, as a whole block of `size` columns; and for
+/// every entry of R, the position in RB of the first entry of its node's block.
+void build_rb_structure(const RowMatrix& R, int size, RowMatrix& RB, std::vector<int>& block_of_entry) {
+  const int m = static_cast<int>(R.rows());
+  const int* outer = R.outerIndexPtr();
+  const int* inner = R.innerIndexPtr();
+  std::vector<int> start(m + 1, 0);
+  for (int k = 0; k < m; ++k) {
+    int blocks = 0, last = -1;
+    for (int p = outer[k]; p < outer[k + 1]; ++p)
+      if (inner[p] / size != last) last = inner[p] / size, ++blocks;
+    start[k + 1] = start[k] + blocks * size;
+  }
+  RB.resize(m, R.cols());
+  RB.resizeNonZeros(start[m]);
+  std::copy(start.begin(), start.end(), RB.outerIndexPtr());
+  block_of_entry.resize(R.nonZeros());
+  for (int k = 0; k < m; ++k) {
+    int q = start[k] - size, last = -1;
+    for (int p = outer[k]; p < outer[k + 1]; ++p) {
+      const int node = inner[p] / size;
+      if (node != last) {
+        last = node;
+        q += size;
+        for (int d = 0; d < size; ++d) RB.innerIndexPtr()[q + d] = node * size + d;
+      }
+      block_of_entry[p] = q;
+    }
+  }
+}
+
+/// The incidence node -> (carried rows touching it, ascending; their block's position in RB).
+/// Rows of weight 0 stay out: they couple to nothing.
+void build_incidence(const RowMatrix& RB, int size, int nodes, const std::vector<char>& carried,
+                     SchurPattern& pattern) {
+  const int m = static_cast<int>(RB.rows());
+  const int* outer = RB.outerIndexPtr();
+  const int* inner = RB.innerIndexPtr();
+  pattern.node_start.assign(nodes + 1, 0);
+  for (int k = 0; k < m; ++k)
+    if (carried[k])
+      for (int q = outer[k]; q < outer[k + 1]; q += size) ++pattern.node_start[inner[q] / size + 1];
+  for (int i = 0; i < nodes; ++i) pattern.node_start[i + 1] += pattern.node_start[i];
+  pattern.node_row.resize(pattern.node_start[nodes]);
+  pattern.node_offset.resize(pattern.node_start[nodes]);
+  std::vector<int> fill(pattern.node_start.begin(), pattern.node_start.end() - 1);
+  for (int k = 0; k < m; ++k)
+    if (carried[k])
+      for (int q = outer[k]; q < outer[k + 1]; q += size) {
+        const int t = fill[inner[q] / size]++;
+        pattern.node_row[t] = k;
+        pattern.node_offset[t] = q;
+      }
+}
+
+/// S's structure (CSC, both triangles, the diagonal always present): carried rows k and l are
+/// coupled where they share a node. Columns are gathered unsorted and put in order by a
+/// transpose (S is symmetric: the transpose of its column lists is S, sorted), O(nnz).
+void build_s_structure(const RowMatrix& RB, int size, const std::vector<char>& carried,
+                       SchurPattern& pattern, Eigen::SparseMatrix<double>& S) {
+  const int m = static_cast<int>(RB.rows());
+  const int* outer = RB.outerIndexPtr();
+  const int* inner = RB.innerIndexPtr();
+  std::vector<int> marker(m, -1), start(m + 1, 0), rows;
+  rows.reserve(static_cast<size_t>(S.nonZeros()) + m);
+  for (int l = 0; l < m; ++l) {
+    rows.push_back(l);
+    marker[l] = l;
+    if (carried[l])
+      for (int q = outer[l]; q < outer[l + 1]; q += size) {
+        const int node = inner[q] / size;
+        for (int t = pattern.node_start[node]; t < pattern.node_start[node + 1]; ++t) {
+          const int k = pattern.node_row[t];
+          if (marker[k] != l) marker[k] = l, rows.push_back(k);
+        }
+      }
+    start[l + 1] = static_cast<int>(rows.size());
+  }
+  const long nnz = static_cast<long>(rows.size());
+  S.resize(m, m);
+  S.resizeNonZeros(nnz);
+  std::copy(start.begin(), start.end(), S.outerIndexPtr());
+  std::vector<int> cursor(start.begin(), start.end() - 1);
+  for (int l = 0; l < m; ++l)
+    for (int p = start[l]; p < start[l + 1]; ++p) S.innerIndexPtr()[cursor[rows[p]]++] = l;
+  std::fill(S.valuePtr(), S.valuePtr() + nnz, 0.0);
+  // Sorted and symmetric: entry (k, l) is the next unvisited one of column k in column order.
+  pattern.mirror.resize(nnz);
+  pattern.diagonal.resize(m);
+  std::copy(start.begin(), start.end() - 1, cursor.begin());
+  const int* sorted = S.innerIndexPtr();
+  for (int l = 0; l < m; ++l)
+    for (int p = start[l]; p < start[l + 1]; ++p) {
+      const int k = sorted[p];
+      pattern.mirror[p] = cursor[k]++;
+      if (k == l) pattern.diagonal[l] = p;
+    }
+  pattern.position.assign(m, 0);
+}
+
+void build_pattern(const StructuredHessian& h, SchurSystem& system) {
+  SchurPattern& pattern = system.pattern;
+  const RowMatrix& R = h.rows;
+  const int m = static_cast<int>(R.rows());
+  pattern.rows_outer.assign(R.outerIndexPtr(), R.outerIndexPtr() + m + 1);
+  pattern.rows_inner.assign(R.innerIndexPtr(), R.innerIndexPtr() + R.nonZeros());
+  pattern.carried.resize(m);
+  for (int k = 0; k < m; ++k) pattern.carried[k] = h.weights[k] > 0;
+  pattern.block_size = h.block_size;
+  system.Ra = R;
+  build_rb_structure(R, h.block_size, system.RB, pattern.block_of_entry);
+  build_incidence(system.RB, h.block_size, h.nodes(), pattern.carried, pattern);
+  build_s_structure(system.RB, h.block_size, pattern.carried, pattern, system.S);
+  system.active.resize(m);
+  for (int k = 0; k < m; ++k) system.active[k] = k;
+  pattern.valid = true;
+  ++system.pattern_builds;
+}
+
+bool same_structure(const SchurPattern& pattern, const StructuredHessian& h) {
+  const RowMatrix& R = h.rows;
+  return pattern.valid && pattern.block_size == h.block_size &&
+         static_cast<long>(pattern.rows_outer.size()) == R.rows() + 1 &&
+         static_cast<long>(pattern.rows_inner.size()) == R.nonZeros() &&
+         std::equal(pattern.rows_outer.begin(), pattern.rows_outer.end(), R.outerIndexPtr()) &&
+         std::equal(pattern.rows_inner.begin(), pattern.rows_inner.end(), R.innerIndexPtr()) &&
+         [&] {
+           for (int k = 0; k < R.rows(); ++k)
+             if (pattern.carried[k] != (h.weights[k] > 0)) return false;
+           return true;
+         }();
+}
+
+/// Ra = R with the rows of weight 0 zeroed; RB = Ra B^{-1}, node block by node block.
+void fill_rows(const StructuredHessian& h, SchurSystem& system) {
+  const std::vector<int>& block_of_entry = system.pattern.block_of_entry;
+  const int size = h.block_size;
+  const int m = static_cast<int>(h.rows.rows());
+  const int* outer = h.rows.outerIndexPtr();
+  const int* inner = h.rows.innerIndexPtr();
+  const double* r = h.rows.valuePtr();
+  double* ra = system.Ra.valuePtr();
+  double* rb = system.RB.valuePtr();
+  const double* binv = system.B_inverse.valuePtr();  // column c: B^{-1}(base .. base + size, c)
+  std::fill(rb, rb + system.RB.nonZeros(), 0.0);
+  for (int k = 0; k < m; ++k) {
+    const bool carried = h.weights[k] > 0;
+    for (int p = outer[k]; p < outer[k + 1]; ++p) {
+      const double v = carried ? r[p] : 0.0;
+      ra[p] = v;
+      if (v == 0.0) continue;
+      // (r^T B^{-1})_c = sum_c' r_c' B^{-1}(c', c), B^{-1} symmetric: column inner[p] of B^{-1}.
+      const double* column = binv + static_cast<long>(inner[p]) * size;
+      double* block = rb + block_of_entry[p];
+      for (int d = 0; d < size; ++d) block[d] += column[d] * v;
+    }
+  }
+}
+
+/// S_kl = W^{-1}_kl + sum_c RB_k(c) R_l(c) on the fixed pattern: the lower triangle summed over
+/// the entries of row l (in column order: the same sums whatever other rows S carries), then
+/// mirrored. Rows of weight 0 get 1 on the diagonal.
+void fill_s(const StructuredHessian& h, SchurSystem& system) {
+  SchurPattern& pattern = system.pattern;
+  const int size = h.block_size;
+  const int m = system.size();
+  Eigen::SparseMatrix<double>& S = system.S;
+  const int* s_outer = S.outerIndexPtr();
+  const int* s_inner = S.innerIndexPtr();
+  double* s = S.valuePtr();
+  std::fill(s, s + S.nonZeros(), 0.0);
+  const int* outer = system.Ra.outerIndexPtr();
+  const int* inner = system.Ra.innerIndexPtr();
+  const double* ra = system.Ra.valuePtr();
+  const double* rb = system.RB.valuePtr();
+  int* position = pattern.position.data();
+  for (int l = 0; l < m; ++l) {
+    for (int p = s_outer[l]; p < s_outer[l + 1]; ++p) position[s_inner[p]] = p;
+    for (int e = outer[l]; e < outer[l + 1]; ++e) {
+      const double v = ra[e];
+      if (v == 0.0) continue;
+      const int node = inner[e] / size, d = inner[e] % size;
+      const int* rows = pattern.node_row.data();
+      const int end = pattern.node_start[node + 1];
+      int t = static_cast<int>(std::lower_bound(rows + pattern.node_start[node], rows + end, l) - rows);
+      for (; t < end; ++t) s[position[rows[t]]] += rb[pattern.node_offset[t] + d] * v;
+    }
+    s[pattern.diagonal[l]] += h.weights[l] > 0 ? 1.0 / h.weights[l] : 1.0;
+  }
+  for (int l = 0; l < m; ++l)
+    for (int p = s_outer[l]; p < s_outer[l + 1]; ++p)
+      if (s_inner[p] > l) s[pattern.mirror[p]] = s[p];
 }
 
 }  // namespace
@@ -43,20 +248,16 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> active_rows(const StructuredHessian
 void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
   if (h.has_extra())
     throw std::invalid_argument("the Schur step needs H = B + R^T W R (no extra part): use the full solve");
-  system.B_inverse = block_diagonal_inverse(h.blocks, h.block_size);
-  system.active.clear();
-  for (int r = 0; r < h.weights.size(); ++r)
-    if (h.weights[r] > 0) system.active.push_back(r);
-  const int m = system.size();
-  system.Ra = active_rows(h, system.active);
-  system.RB = system.Ra * system.B_inverse;
-  if (m == 0) {
+  block_diagonal_inverse(h.blocks, h.block_size, system.B_inverse);
+  if (h.rows.rows() == 0) {
+    system.active.clear();
     system.S.resize(0, 0);
+    system.pattern.valid = false;
     return;
   }
-  system.S = Eigen::SparseMatrix<double>(system.RB * Eigen::SparseMatrix<double>(system.Ra.transpose()));
-  for (int k = 0; k < m; ++k) system.S.coeffRef(k, k) += 1.0 / h.weights[system.active[k]];
-  system.S.makeCompressed();
+  if (!same_structure(system.pattern, h)) build_pattern(h, system);
+  fill_rows(h, system);
+  fill_s(h, system);
 }
 
 Eigen::VectorXd schur_rhs(const SchurSystem& system, const Eigen::VectorXd& rhs) {
@@ -66,7 +267,14 @@ Eigen::VectorXd schur_rhs(const SchurSystem& system, const Eigen::VectorXd& rhs)
 Eigen::VectorXd schur_back_substitute(const SchurSystem& system, const Eigen::VectorXd& rhs,
                                       const Eigen::VectorXd& lambda) {
   if (system.size() == 0) return system.B_inverse * rhs;
-  return system.B_inverse * (rhs - Eigen::SparseMatrix<double>(system.Ra.transpose()) * lambda);
+  Eigen::VectorXd reduced = rhs;  // rhs - R_a^T lambda, row by row
+  const RowMatrix& Ra = system.Ra;
+  for (int k = 0; k < Ra.rows(); ++k) {
+    const double l = lambda[k];
+    for (int p = Ra.outerIndexPtr()[k]; p < Ra.outerIndexPtr()[k + 1]; ++p)
+      reduced[Ra.innerIndexPtr()[p]] -= Ra.valuePtr()[p] * l;
+  }
+  return system.B_inverse * reduced;
 }
 
 }  // namespace ipsph

@@ -3,7 +3,19 @@
 // iterative (preconditioned CG) paths. For H = B + R^T W R with the active rows a (w > 0):
 //   S = W_a^{-1} + R_a B^{-1} R_a^T,   S lambda = R_a B^{-1} rhs,
 //   p = B^{-1} (rhs - R_a^T lambda),
-// one unknown per active row. Requires extra = 0.
+// one unknown per row the system carries. Requires extra = 0.
+//
+// The system carries every row of R: the active ones (w > 0) and the rows of weight 0 a caller
+// keeps in R so that the rows (and the size of S) stay fixed while its active set changes. A
+// row of weight 0 is an identity row of S without couplings (its entries of R_a and R_a B^{-1}
+// are stored as exact zeros), so lambda_k = 0 there and the other unknowns equal those of the
+// system without it. Identity rows add no fill; a fixed size lets the Cholesky keep its
+// fill-reducing ordering (SparseCholesky).
+//
+// S is formed directly from the rows, S_kl = sum over shared nodes i of r_k,i^T B_i^{-1} r_l,i
+// (B^{-1} is block diagonal), without generic sparse products: the pattern (S, the node-to-row
+// incidence, the transpose map) is built only when the structure of R changes, and the
+// values are refilled in place, so that the Cholesky's symbolic analysis is reused.
 
 #include <Eigen/Sparse>
 #include <vector>
@@ -12,18 +24,37 @@
 
 namespace ipsph {
 
+/// The structure S was last formed on (internal to form_schur_system; kept with the system).
+struct SchurPattern {
+  std::vector<int> rows_outer, rows_inner;  // the structure of R it was built for
+  std::vector<char> carried;                // per row of R: w > 0 (coupled), else an identity row
+  int block_size = 0;
+  std::vector<int> node_start;              // incidence: rows touching node i, ascending,
+  std::vector<int> node_row, node_offset;   // with the offset of node i's block in RB's row
+  std::vector<int> block_of_entry;          // per entry of R: its node block's position in RB
+  std::vector<int> mirror;                  // position of the transposed entry of each entry of S
+  std::vector<int> diagonal;                // position of S_kk
+  std::vector<int> position;                // scratch, m
+  bool valid = false;
+};
+
 struct SchurSystem {
-  std::vector<int> active;                                  // rows of R with w > 0
+  /// The rows of R the system carries: unknown k belongs to row active[k]. Rows with w = 0
+  /// (if the caller keeps any) are identity rows with lambda_k = 0.
+  std::vector<int> active;
   Eigen::SparseMatrix<double> B_inverse;                    // n by n, block diagonal
-  Eigen::SparseMatrix<double, Eigen::RowMajor> RB;          // R_a B^{-1}, m by n
+  Eigen::SparseMatrix<double, Eigen::RowMajor> RB;          // R_a B^{-1}, m by n (whole node blocks)
   Eigen::SparseMatrix<double, Eigen::RowMajor> Ra;          // R_a, m by n
   Eigen::SparseMatrix<double> S;                            // m by m, both triangles
+  SchurPattern pattern;
+  int pattern_builds = 0;                                   // how often the pattern changed
 
   int size() const { return static_cast<int>(active.size()); }
 };
 
 /// Forms every part of `system` for `hessian` (throws std::invalid_argument if it has an
-/// extra part). With no active row, S is empty and only B_inverse is set.
+/// extra part), reusing the pattern of the previous call when R's structure is unchanged.
+/// With no row, S is empty and only B_inverse is set.
 void form_schur_system(const StructuredHessian& hessian, SchurSystem& system);
 
 /// The right-hand side of the reduced system, R_a B^{-1} rhs.

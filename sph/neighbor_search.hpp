@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <omp.h>
 #include <stdexcept>
 #include <vector>
 
@@ -114,26 +115,29 @@ class CellGrid {
 
   /// Neighbour lists of every column of `queries` among the sources (sorted by index).
   /// With exclude_self, query i skips source i (use when queries and sources are one set).
+  /// One pass over the cells: each thread gathers its contiguous (static) share of the queries
+  /// into a buffer of its own, and the buffers are concatenated in thread order.
   NeighborList query(const Points<Dim>& queries, bool exclude_self) const {
     const int n = static_cast<int>(queries.cols());
     NeighborList list;
     list.offset.assign(n + 1, 0);
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-      int count = 0;
-      for_each_near(queries.col(i), [&](int j) { count += !(exclude_self && j == i); });
-      list.offset[i + 1] = count;
+    std::vector<std::vector<int>> found(omp_get_max_threads());
+#pragma omp parallel
+    {
+      std::vector<int>& mine = found[omp_get_thread_num()];
+#pragma omp for schedule(static)
+      for (int i = 0; i < n; ++i) {
+        const size_t begin = mine.size();
+        for_each_near(queries.col(i), [&](int j) {
+          if (!(exclude_self && j == i)) mine.push_back(j);
+        });
+        std::sort(mine.begin() + begin, mine.end());
+        list.offset[i + 1] = static_cast<int>(mine.size() - begin);
+      }
     }
     for (int i = 0; i < n; ++i) list.offset[i + 1] += list.offset[i];
-    list.index.resize(list.offset[n]);
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-      int k = list.offset[i];
-      for_each_near(queries.col(i), [&](int j) {
-        if (!(exclude_self && j == i)) list.index[k++] = j;
-      });
-      std::sort(list.index.begin() + list.offset[i], list.index.begin() + list.offset[i + 1]);
-    }
+    list.index.reserve(list.offset[n]);
+    for (const std::vector<int>& part : found) list.index.insert(list.index.end(), part.begin(), part.end());
     return list;
   }
 

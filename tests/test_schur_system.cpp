@@ -1,0 +1,179 @@
+// The Schur system formed directly from the rows (optim/schur_system.hpp):
+//  (a) S equals W_a^{-1} + R_a B^{-1} R_a^T of the generic sparse products (to round-off);
+//  (b) fixed rows (every particle's row carried, the inactive ones with weight 0) give bitwise
+//      the values of a freshly formed S on the fresh pattern's entries and identity rows
+//      without couplings for the others; the step and the multipliers agree, those of the
+//      identity rows exactly 0;
+//  (c) refilling the values on an unchanged structure reuses the pattern (and the Cholesky's
+//      symbolic analysis) and gives bitwise what a fresh formation gives.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <random>
+#include <vector>
+
+#include "energy/incremental_potential.hpp"
+#include "optim/linear_solver.hpp"
+#include "optim/schur_system.hpp"
+#include "tests/tank_world.hpp"
+
+namespace ipsph {
+namespace {
+
+template <class T>
+class Schur : public testing_support::SingleThreadTest {};
+TYPED_TEST_SUITE(Schur, testing_support::Dimensions, testing_support::DimensionName);
+
+/// A compressed, jittered block in a tank corner: most rows active, the free-surface ones not.
+template <int Dim>
+struct SchurCase {
+  World<Dim> world;
+  Points<Dim> x;
+  StructuredHessian fresh;  // the energy's rows: active particles, then active samples
+  Eigen::VectorXd rhs;
+
+  SchurCase() : world(testing_support::tank_world<Dim>(0.01, 8, 1e6)) {
+    const std::vector<int> counts = Dim == 2 ? std::vector<int>{6, 5} : std::vector<int>{4, 3, 3};
+    int n = 1;
+    for (int c : counts) n *= c;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-0.08, 0.08);
+    x.resize(Dim, n);
+    for (int k = 0; k < n; ++k)
+      for (int d = 0, rest = k; d < Dim; rest /= counts[d], ++d)
+        x(d, k) = 0.01 * std::max(0.3, 0.95 * (rest % counts[d] + 0.5) + u(rng));
+    world.fluid.position = x;
+    world.fluid.velocity = Points<Dim>::Zero(Dim, n);
+    PotentialSettings settings;
+    settings.bulk.bulk_modulus = 1e6;
+    IncrementalPotential<Dim> potential(world, settings);
+    potential.begin_step(x, world.fluid.velocity, 0.005, 0.005);
+    potential.hessian(x, fresh);
+    Eigen::VectorXd g;
+    potential.gradient(x, g);
+    rhs = -g;
+    state = std::make_unique<ParticleState<Dim>>(world);
+    state->update(x);
+  }
+  std::unique_ptr<ParticleState<Dim>> state;
+
+  /// The same Hessian with a row for every particle (weight 0 where the energy has none) and
+  /// the same sample rows; padded_of[k]: the padded index of fresh row k.
+  StructuredHessian padded(std::vector<int>& padded_of) const {
+    std::vector<int> particles(x.cols()), samples;
+    for (int i = 0; i < x.cols(); ++i) particles[i] = i;
+    std::vector<double> weight(x.cols(), 0.0), sample_weight;
+    padded_of.clear();
+    for (size_t k = 0; k < fresh.row_owner.size(); ++k) {
+      const int owner = fresh.row_owner[k];
+      if (owner >= 0) {
+        weight[owner] = fresh.weights[k];
+        padded_of.push_back(owner);
+      } else {
+        samples.push_back(-1 - owner);
+        sample_weight.push_back(fresh.weights[k]);
+        padded_of.push_back(static_cast<int>(x.cols() + samples.size() - 1));
+      }
+    }
+    StructuredHessian h = fresh;
+    h.rows = BulkEnergy<Dim>::volume_ratio_rows(*state, particles, samples);
+    h.weights.resize(h.rows.rows());
+    for (int i = 0; i < x.cols(); ++i) h.weights[i] = weight[i];
+    for (size_t b = 0; b < samples.size(); ++b) h.weights[x.cols() + b] = sample_weight[b];
+    return h;
+  }
+};
+
+TYPED_TEST(Schur, MatchesTheSparseProducts) {
+  constexpr int Dim = TypeParam::value;
+  const SchurCase<Dim> c;
+  const StructuredHessian& h = c.fresh;
+  ASSERT_GT(h.rows.rows(), 5);
+  SchurSystem system;
+  form_schur_system(h, system);
+  ASSERT_EQ(system.size(), h.rows.rows());
+  // The reference: generic products on dense copies.
+  Eigen::MatrixXd Binv = Eigen::MatrixXd::Zero(h.size(), h.size());
+  for (int i = 0; i < h.nodes(); ++i)
+    Binv.block<Dim, Dim>(Dim * i, Dim * i) = Eigen::Matrix<double, Dim, Dim>(h.block<Dim>(i)).inverse();
+  const Eigen::MatrixXd R = Eigen::MatrixXd(h.rows);
+  Eigen::MatrixXd S = R * Binv * R.transpose();
+  S.diagonal() += h.weights.cwiseInverse();
+  const Eigen::MatrixXd formed = Eigen::MatrixXd(system.S);
+  EXPECT_LT((formed - S).lpNorm<Eigen::Infinity>(), 1e-13 * S.lpNorm<Eigen::Infinity>());
+  EXPECT_EQ((formed - formed.transpose()).lpNorm<Eigen::Infinity>(), 0.0);  // exactly symmetric
+  EXPECT_LT((Eigen::MatrixXd(system.RB) - R * Binv).lpNorm<Eigen::Infinity>(),
+            1e-13 * (R * Binv).lpNorm<Eigen::Infinity>());
+}
+
+TYPED_TEST(Schur, StepFixedPatternGivesTheFreshValues) {
+  constexpr int Dim = TypeParam::value;
+  const SchurCase<Dim> c;
+  std::vector<int> padded_of;
+  const StructuredHessian padded = c.padded(padded_of);
+  const int m = static_cast<int>(c.fresh.rows.rows());
+  const int mp = static_cast<int>(padded.rows.rows());
+  ASSERT_GT(mp, m) << "the case needs inactive particles";
+  SchurSystem fresh, fixed;
+  form_schur_system(c.fresh, fresh);
+  form_schur_system(padded, fixed);
+  ASSERT_EQ(fixed.size(), mp);
+  std::vector<int> fresh_of(mp, -1);
+  for (int k = 0; k < m; ++k) fresh_of[padded_of[k]] = k;
+  for (int l = 0; l < mp; ++l)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(fixed.S, l); it; ++it) {
+      const int k = static_cast<int>(it.row());
+      if (fresh_of[k] >= 0 && fresh_of[l] >= 0) {
+        EXPECT_EQ(it.value(), fresh.S.coeff(fresh_of[k], fresh_of[l])) << k << " " << l;
+      } else {
+        EXPECT_EQ(k, l) << "an identity row couples to nothing";
+        EXPECT_EQ(it.value(), 1.0);
+      }
+    }
+  EXPECT_EQ(fixed.S.nonZeros(), fresh.S.nonZeros() + (mp - m));
+  // Every entry of the fresh S is in the fixed pattern.
+  for (int l = 0; l < m; ++l)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(fresh.S, l); it; ++it)
+      EXPECT_EQ(fixed.S.coeff(padded_of[it.row()], padded_of[l]), it.value());
+
+  // The steps agree; the identity rows' multipliers are exactly 0.
+  SchurCholeskyStep a, b;
+  LinearSolveTimings timings;
+  Eigen::VectorXd lambda_fresh, lambda_fixed;
+  const Eigen::VectorXd p_fresh = a.solve(c.fresh, c.rhs, &lambda_fresh, timings);
+  const Eigen::VectorXd p_fixed = b.solve(padded, c.rhs, &lambda_fixed, timings);
+  EXPECT_LT((p_fresh - p_fixed).lpNorm<Eigen::Infinity>(), 1e-12 * p_fresh.lpNorm<Eigen::Infinity>());
+  for (int k = 0; k < mp; ++k) {
+    if (fresh_of[k] < 0)
+      EXPECT_EQ(lambda_fixed[k], 0.0);
+    else
+      EXPECT_NEAR(lambda_fixed[k], lambda_fresh[fresh_of[k]], 1e-12 * lambda_fresh.lpNorm<Eigen::Infinity>());
+  }
+}
+
+TYPED_TEST(Schur, RefillReusesThePattern) {
+  constexpr int Dim = TypeParam::value;
+  const SchurCase<Dim> c;
+  StructuredHessian changed = c.fresh;  // new values, same structure
+  changed.rows.coeffs() *= 1.5;
+  changed.weights *= 0.7;
+  changed.blocks *= 1.2;
+  SchurSystem reused, fresh;
+  form_schur_system(c.fresh, reused);
+  form_schur_system(changed, reused);
+  form_schur_system(changed, fresh);
+  EXPECT_EQ(reused.pattern_builds, 1);
+  ASSERT_EQ(reused.S.nonZeros(), fresh.S.nonZeros());
+  for (long p = 0; p < fresh.S.nonZeros(); ++p) EXPECT_EQ(reused.S.valuePtr()[p], fresh.S.valuePtr()[p]);
+
+  SchurCholeskyStep step;
+  LinearSolveTimings timings;
+  step.solve(c.fresh, c.rhs, nullptr, timings);
+  step.solve(changed, c.rhs, nullptr, timings);
+  EXPECT_EQ(timings.factorizations, 2);
+  EXPECT_EQ(timings.analyses, 1);
+}
+
+}  // namespace
+}  // namespace ipsph
