@@ -148,15 +148,18 @@ typename BulkEnergy<Dim>::ActiveRows BulkEnergy<Dim>::active_rows(const Particle
     const double J = rho0 / state.density[i];
     const bool sticky = !sticky_.empty() && sticky_[i];
     const double c = rank_one_coefficient(J, strain(state.density[i], rho0), sticky, mode);
-    active.particle_coefficient[i] = c;
-    if (c != 0 || settings_.fixed_rows) active.particles.push_back(i);
+    if (c != 0) {
+      active.particle_coefficient[i] = c;
+      active.particles.push_back(i);
+    }
   }
   // Boundary samples with fluid neighbours carry rows too (owner -1 - b).
   if (samples_carry_energy(state)) {
     for (int b = 0; b < state.boundary().size(); ++b) {
       const double rho = state.sample_density[b];
-      const double c = rho > 0 ? rank_one_coefficient(rho0 / rho, strain(rho, rho0), false, mode) : 0.0;
-      if (c != 0 || settings_.fixed_rows) {
+      if (rho <= 0) continue;
+      const double c = rank_one_coefficient(rho0 / rho, strain(rho, rho0), false, mode);
+      if (c != 0) {
         active.samples.push_back(b);
         active.sample_coefficient.push_back(c);
       }
@@ -242,8 +245,7 @@ void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight
   const ActiveRows active = active_rows(state, mode);
   add_rows(state, weight, active, hessian);
   if (!sticky_.empty())
-    for (int i : active.particles)
-      if (active.particle_coefficient[i] != 0) sticky_[i] = 1;  // sample rows are not sticky
+    for (int i : active.particles) sticky_[i] = 1;  // sample rows are not sticky
   if (mode == HessianMode::lumped) add_lumped_pair_blocks(state, weight, hessian);
   if (mode == HessianMode::exact || mode == HessianMode::projected)
     add_pair_blocks(state, weight, mode == HessianMode::projected, hessian);

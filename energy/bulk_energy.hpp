@@ -33,11 +33,6 @@ struct BulkSettings {
   // stays until the step ends, whatever its J, which stops Newton from cycling on particles
   // that flip between compressed and free (docs/solver.md).
   bool monotone_active_set = false;
-  // Fixed rows: a row in the Hessian for every particle and every boundary sample, of weight 0
-  // where the rank-one term is off (empty for a sample without fluid neighbours), so that the
-  // rows and their number do not change with the active set (the Schur step then keeps its
-  // Cholesky ordering; optim/schur_system.hpp).
-  bool fixed_rows = false;
 };
 
 template <int Dim>

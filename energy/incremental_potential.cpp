@@ -27,7 +27,6 @@ IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
   if (world.has_gravity()) add_term(std::make_unique<GravityEnergy<Dim>>(mass, world.gravity), true);
   BulkSettings bulk = settings.bulk;
   bulk.monotone_active_set = settings.monotone_active_set;
-  bulk.fixed_rows = settings.fixed_rows;
   if (settings.linearized_bulk) {
     add_term(std::make_unique<LinearizedBulkEnergy<Dim>>(world, bulk), true);
     standalone_bulk_ = std::make_unique<BulkEnergy<Dim>>(bulk);

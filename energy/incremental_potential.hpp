@@ -28,7 +28,6 @@ struct PotentialSettings {
   bool monotone_active_set = true;  // bulk rows, once in a step's Hessian, stay for the step
   double neighbor_skin = 0;         // Verlet skin as a fraction of r_s (0: exact lists)
   bool linearized_bulk = false;     // the bulk term linearized about x^n (LinearizedBulkEnergy)
-  bool fixed_rows = false;          // bulk rows for every particle and sample (BulkSettings)
 };
 
 template <int Dim>

@@ -24,7 +24,9 @@ void invert_blocks(const Eigen::MatrixXd& blocks, Eigen::SparseMatrix<double>& B
   }
   double* values = B.valuePtr();  // column c holds rows base .. base + Size - 1
   for (int b = 0; b < n / Size; ++b) {
-    const Eigen::Matrix<double, Size, Size> inverse = blocks.template middleCols<Size>(b * Size).inverse();
+    // A fixed-size copy: the closed-form inverse (a dynamic block would take the LU path).
+    const Eigen::Matrix<double, Size, Size> block = blocks.template block<Size, Size>(0, b * Size);
+    const Eigen::Matrix<double, Size, Size> inverse = block.inverse();
     for (int c = 0; c < Size; ++c)
       for (int r = 0; r < Size; ++r) values[(b * Size + c) * Size + r] = inverse(r, c);
   }

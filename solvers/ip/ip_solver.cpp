@@ -47,8 +47,6 @@ PotentialSettings potential_settings(const Scene& scene) {
   p.monotone_active_set = scene.ip.monotone_active_set;
   p.neighbor_skin = scene.ip.neighbor_skin;
   p.linearized_bulk = scene.ip.bulk_model == IpBulkModel::linearized;
-  // The Schur step keeps its Cholesky ordering while the number of rows stays fixed.
-  p.fixed_rows = scene.ip.hessian != IpHessianModel::projected && scene.ip.linear == IpLinearSolve::schur;
   return p;
 }
 
@@ -252,7 +250,7 @@ class IpSolver : public Solver<Dim> {
     const std::vector<double>& rho = problem_.linearization_density();
     for (size_t k = 0; k < rows.size() && k < static_cast<size_t>(report.multipliers.size()); ++k) {
       const int i = rows[k];
-      if (i < 0) continue;  // a boundary sample's row, or a row of weight 0
+      if (i < 0) continue;  // a boundary sample's row
       pressure_[i] = potential_.bulk().pressure(rho[i], world_.rest_density) - report.multipliers[k] / h2v;
     }
   }

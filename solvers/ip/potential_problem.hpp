@@ -4,8 +4,6 @@
 // vectors (Dim N) on the optim side and as Dim by N matrices on the energy side, mapped
 // without copies.
 
-#include <limits>
-
 #include "energy/incremental_potential.hpp"
 #include "optim/problem.hpp"
 #include "solvers/ip/newton_trace.hpp"
@@ -31,16 +29,10 @@ class PotentialProblem : public Problem {
   }
   void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
     potential_.hessian(as_points<Dim>(x), h);
-    // Rows of weight 0 (fixed rows) are not in the active set: no multiplier, no trace entry.
     row_owner_ = h.row_owner;
-    active_owner_.clear();
-    for (size_t k = 0; k < row_owner_.size(); ++k) {
-      if (h.weights[static_cast<int>(k)] > 0) active_owner_.push_back(row_owner_[k]);
-      else row_owner_[k] = inactive_row;
-    }
     const ParticleState<Dim>& state = potential_.state_at(as_points<Dim>(x));
     linearization_density_ = state.density;
-    if (tracing_) last_change_ = changes_.next(active_owner_, state.fluid_neighbors);
+    if (tracing_) last_change_ = changes_.next(h.row_owner, state.fluid_neighbors);
   }
   /// Diagnostics: count active-set and neighbour changes between linearization points.
   void set_tracing(bool on) { tracing_ = on; }
@@ -55,17 +47,15 @@ class PotentialProblem : public Problem {
     if (!(density_tolerance_ > 0)) return true;
     return potential_.max_density_change(as_points<Dim>(x), as_points<Dim>(p)) <= density_tolerance_;
   }
-  /// Owner of each row of the last Hessian: the particle, or -1 - b for boundary sample b, or
-  /// inactive_row for a row of weight 0.
+  /// Owner of each row of the last Hessian: the particle, or -1 - b for boundary sample b.
   const std::vector<int>& row_owner() const { return row_owner_; }
-  static constexpr int inactive_row = std::numeric_limits<int>::min();
   /// Densities at the point of the last Hessian (where the last multipliers belong).
   const std::vector<double>& linearization_density() const { return linearization_density_; }
 
  private:
   IncrementalPotential<Dim>& potential_;
   double density_tolerance_;
-  std::vector<int> row_owner_, active_owner_;
+  std::vector<int> row_owner_;
   std::vector<double> linearization_density_;
   bool tracing_ = false;
   IterateChangeCounter changes_;
