@@ -14,7 +14,8 @@ using RowMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 template <int Size>
 void invert_blocks(const Eigen::MatrixXd& blocks, Eigen::SparseMatrix<double>& B) {
   const int n = static_cast<int>(blocks.cols());
-  const bool fits = B.rows() == n && B.isCompressed() && B.nonZeros() == static_cast<long>(n) * Size;
+  const bool fits =
+      B.rows() == n && B.isCompressed() && B.nonZeros() == static_cast<long>(n) * Size;
   if (!fits) {
     B.resize(n, n);
     B.reserve(Eigen::VectorXi::Constant(n, Size));
@@ -32,7 +33,8 @@ void invert_blocks(const Eigen::MatrixXd& blocks, Eigen::SparseMatrix<double>& B
   }
 }
 
-void invert_blocks_dynamic(const Eigen::MatrixXd& blocks, int size, Eigen::SparseMatrix<double>& B) {
+void invert_blocks_dynamic(const Eigen::MatrixXd& blocks, int size,
+                           Eigen::SparseMatrix<double>& B) {
   const int n = static_cast<int>(blocks.cols());
   B.resize(n, n);
   B.reserve(Eigen::VectorXi::Constant(n, size));
@@ -44,7 +46,8 @@ void invert_blocks_dynamic(const Eigen::MatrixXd& blocks, int size, Eigen::Spars
   B.makeCompressed();
 }
 
-void block_diagonal_inverse(const Eigen::MatrixXd& blocks, int size, Eigen::SparseMatrix<double>& B) {
+void block_diagonal_inverse(const Eigen::MatrixXd& blocks, int size,
+                            Eigen::SparseMatrix<double>& B) {
   if (size == 1) return invert_blocks<1>(blocks, B);
   if (size == 2) return invert_blocks<2>(blocks, B);
   if (size == 3) return invert_blocks<3>(blocks, B);
@@ -53,7 +56,8 @@ void block_diagonal_inverse(const Eigen::MatrixXd& blocks, int size, Eigen::Spar
 
 /// RB's structure: every node a row of R touches, as a whole block of `size` columns; and for
 /// every entry of R, the position in RB of the first entry of its node's block.
-void build_rb_structure(const RowMatrix& R, int size, RowMatrix& RB, std::vector<int>& block_of_entry) {
+void build_rb_structure(const RowMatrix& R, int size, RowMatrix& RB,
+                        std::vector<int>& block_of_entry) {
   const int m = static_cast<int>(R.rows());
   const int* outer = R.outerIndexPtr();
   const int* inner = R.innerIndexPtr();
@@ -235,7 +239,8 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
       const int node = inner[e] / size, d = inner[e] % size;
       const int* rows = pattern.node_row.data();
       const int end = pattern.node_start[node + 1];
-      int t = static_cast<int>(std::lower_bound(rows + pattern.node_start[node], rows + end, l) - rows);
+      int t =
+          static_cast<int>(std::lower_bound(rows + pattern.node_start[node], rows + end, l) - rows);
       for (; t < end; ++t) s[position[rows[t]]] += rb[pattern.node_offset[t] + d] * v;
     }
     s[pattern.diagonal[l]] += h.weights[l] > 0 ? 1.0 / h.weights[l] : 1.0;
@@ -249,7 +254,8 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
 
 void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
   if (h.has_extra())
-    throw std::invalid_argument("the Schur step needs H = B + R^T W R (no extra part): use the full solve");
+    throw std::invalid_argument(
+        "the Schur step needs H = B + R^T W R (no extra part): use the full solve");
   block_diagonal_inverse(h.blocks, h.block_size, system.B_inverse);
   if (h.rows.rows() == 0) {
     system.active.clear();

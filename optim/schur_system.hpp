@@ -29,12 +29,12 @@ struct SchurPattern {
   std::vector<int> rows_outer, rows_inner;  // the structure of R it was built for
   std::vector<char> carried;                // per row of R: w > 0 (coupled), else an identity row
   int block_size = 0;
-  std::vector<int> node_start;              // incidence: rows touching node i, ascending,
-  std::vector<int> node_row, node_offset;   // with the offset of node i's block in RB's row
-  std::vector<int> block_of_entry;          // per entry of R: its node block's position in RB
-  std::vector<int> mirror;                  // position of the transposed entry of each entry of S
-  std::vector<int> diagonal;                // position of S_kk
-  std::vector<int> position;                // scratch, m
+  std::vector<int> node_start;             // incidence: rows touching node i, ascending,
+  std::vector<int> node_row, node_offset;  // with the offset of node i's block in RB's row
+  std::vector<int> block_of_entry;         // per entry of R: its node block's position in RB
+  std::vector<int> mirror;                 // position of the transposed entry of each entry of S
+  std::vector<int> diagonal;               // position of S_kk
+  std::vector<int> position;               // scratch, m
   bool valid = false;
 };
 
@@ -42,12 +42,12 @@ struct SchurSystem {
   /// The rows of R the system carries: unknown k belongs to row active[k]. Rows with w = 0
   /// (if the caller keeps any) are identity rows with lambda_k = 0.
   std::vector<int> active;
-  Eigen::SparseMatrix<double> B_inverse;                    // n by n, block diagonal
-  Eigen::SparseMatrix<double, Eigen::RowMajor> RB;          // R_a B^{-1}, m by n (whole node blocks)
-  Eigen::SparseMatrix<double, Eigen::RowMajor> Ra;          // R_a, m by n
-  Eigen::SparseMatrix<double> S;                            // m by m, both triangles
+  Eigen::SparseMatrix<double> B_inverse;            // n by n, block diagonal
+  Eigen::SparseMatrix<double, Eigen::RowMajor> RB;  // R_a B^{-1}, m by n (whole node blocks)
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Ra;  // R_a, m by n
+  Eigen::SparseMatrix<double> S;                    // m by m, both triangles
   SchurPattern pattern;
-  int pattern_builds = 0;                                   // how often the pattern changed
+  int pattern_builds = 0;  // how often the pattern changed
 
   int size() const { return static_cast<int>(active.size()); }
 };

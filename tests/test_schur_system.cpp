@@ -96,7 +96,8 @@ TYPED_TEST(Schur, MatchesTheSparseProducts) {
   // The reference: generic products on dense copies.
   Eigen::MatrixXd Binv = Eigen::MatrixXd::Zero(h.size(), h.size());
   for (int i = 0; i < h.nodes(); ++i)
-    Binv.block<Dim, Dim>(Dim * i, Dim * i) = Eigen::Matrix<double, Dim, Dim>(h.block<Dim>(i)).inverse();
+    Binv.block<Dim, Dim>(Dim * i, Dim * i) =
+        Eigen::Matrix<double, Dim, Dim>(h.block<Dim>(i)).inverse();
   const Eigen::MatrixXd R = Eigen::MatrixXd(h.rows);
   Eigen::MatrixXd S = R * Binv * R.transpose();
   S.diagonal() += h.weights.cwiseInverse();
@@ -143,12 +144,14 @@ TYPED_TEST(Schur, StepFixedPatternGivesTheFreshValues) {
   Eigen::VectorXd lambda_fresh, lambda_fixed;
   const Eigen::VectorXd p_fresh = a.solve(c.fresh, c.rhs, &lambda_fresh, timings);
   const Eigen::VectorXd p_fixed = b.solve(padded, c.rhs, &lambda_fixed, timings);
-  EXPECT_LT((p_fresh - p_fixed).lpNorm<Eigen::Infinity>(), 1e-12 * p_fresh.lpNorm<Eigen::Infinity>());
+  EXPECT_LT((p_fresh - p_fixed).lpNorm<Eigen::Infinity>(),
+            1e-12 * p_fresh.lpNorm<Eigen::Infinity>());
   for (int k = 0; k < mp; ++k) {
     if (fresh_of[k] < 0)
       EXPECT_EQ(lambda_fixed[k], 0.0);
     else
-      EXPECT_NEAR(lambda_fixed[k], lambda_fresh[fresh_of[k]], 1e-12 * lambda_fresh.lpNorm<Eigen::Infinity>());
+      EXPECT_NEAR(lambda_fixed[k], lambda_fresh[fresh_of[k]],
+                  1e-12 * lambda_fresh.lpNorm<Eigen::Infinity>());
   }
 }
 
@@ -165,7 +168,8 @@ TYPED_TEST(Schur, RefillReusesThePattern) {
   form_schur_system(changed, fresh);
   EXPECT_EQ(reused.pattern_builds, 1);
   ASSERT_EQ(reused.S.nonZeros(), fresh.S.nonZeros());
-  for (long p = 0; p < fresh.S.nonZeros(); ++p) EXPECT_EQ(reused.S.valuePtr()[p], fresh.S.valuePtr()[p]);
+  for (long p = 0; p < fresh.S.nonZeros(); ++p)
+    EXPECT_EQ(reused.S.valuePtr()[p], fresh.S.valuePtr()[p]);
 
   SchurCholeskyStep step;
   LinearSolveTimings timings;
