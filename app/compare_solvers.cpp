@@ -12,6 +12,7 @@ const std::vector<SolverVariant>& solver_variants() {
       {"ip", "ip", {}, SweepKind::ip},
       {"ip-lbfgs", "ip", {"solvers.ip.minimizer=lbfgs"}, SweepKind::ip},
       {"ip-linearized", "ip", {"solvers.ip.bulk_model=linearized"}, SweepKind::ip},
+      {"ip-hybrid", "ip", {"solvers.ip.bulk_model=hybrid"}, SweepKind::ip},
       {"wcsph", "wcsph", {}, SweepKind::wcsph},
       {"dfsph", "dfsph", {}, SweepKind::dfsph},
   };

@@ -69,7 +69,9 @@ enum class IpLinearSolve { schur, full };
 enum class IpStartPoint { inertial, prediction };
 /// The minimizer of the incremental potential (solvers.ip.minimizer).
 enum class IpMinimizer { newton, lbfgs };
-enum class IpBulkModel { nonlinear, linearized };
+/// The bulk energy (solvers.ip.bulk_model): the SPH J, J linearized about x^n, or hybrid: the
+/// linearized model solved first and the nonlinear Newton started from its solution.
+enum class IpBulkModel { nonlinear, linearized, hybrid };
 /// What a step that hits the iteration cap does (solvers.ip.on_max_iterations).
 enum class OnIterationCap { continue_run, fail };
 
@@ -92,7 +94,7 @@ inline const std::vector<Spelling<IpStartPoint>> ip_start_point_words = {
 inline const std::vector<Spelling<IpMinimizer>> ip_minimizer_words = {
     {IpMinimizer::newton, "newton"}, {IpMinimizer::lbfgs, "lbfgs"}};
 inline const std::vector<Spelling<IpBulkModel>> ip_bulk_model_words = {
-    {IpBulkModel::nonlinear, "nonlinear"}, {IpBulkModel::linearized, "linearized"}};
+    {IpBulkModel::nonlinear, "nonlinear"}, {IpBulkModel::linearized, "linearized"}, {IpBulkModel::hybrid, "hybrid"}};
 inline const std::vector<Spelling<OnIterationCap>> on_iteration_cap_words = {
     {OnIterationCap::continue_run, "continue"}, {OnIterationCap::fail, "fail"}};
 

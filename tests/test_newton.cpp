@@ -452,6 +452,42 @@ TYPED_TEST(Newton, ParticleAtRestStaysAtRest) {
   }
 }
 
+TYPED_TEST(Newton, HybridStartReachesTheNonlinearMinimum) {
+  // solvers.ip.bulk_model = "hybrid": the linearized model is minimized first and the
+  // nonlinear Newton starts from its solution. Both solve the same nonlinear E to the same
+  // stop rule, so a block falling in a tank ends where the nonlinear model puts it, and the
+  // pre-solve was used (iterations counted, no fallback to the inertial start). Rows only
+  // for compressed particles: with them the stop is within a few tolerances of the minimizer
+  // (ConvergedMeansTheGradientIsSmall), so the two runs differ by a few tolerances only.
+  constexpr int Dim = TypeParam::value;
+  const double s = 0.01, dt = 0.005;
+  const int cells = Dim == 2 ? 6 : 3;
+  Scene scene = tank_scene<Dim>(s, std::vector<double>(Dim, 0.0), std::vector<double>(Dim, cells * s),
+                                2 * cells * s, true, 1e6);
+  scene.ip.active_margin = 0;
+  scene.ip.monotone_active_set = false;
+  auto run = [&](IpBulkModel model, nlohmann::json& summary) {
+    scene.ip.bulk_model = model;
+    World<Dim> world = build_world<Dim>(scene);
+    auto solver = make_solver<Dim>("ip", world, scene, dt);
+    for (int step = 0; step < 4; ++step) {
+      const StepResult r = solver->step(step * dt, dt);
+      EXPECT_FALSE(r.failed) << r.message;
+      EXPECT_EQ(r.penetrations, 0);
+    }
+    solver->add_summary(summary);
+    return Points<Dim>(world.fluid.position);
+  };
+  nlohmann::json nonlinear_summary, hybrid_summary;
+  const Points<Dim> nonlinear = run(IpBulkModel::nonlinear, nonlinear_summary);
+  const Points<Dim> hybrid = run(IpBulkModel::hybrid, hybrid_summary);
+  EXPECT_EQ(nonlinear_summary["presolve_iterations"], 0);
+  EXPECT_GE(hybrid_summary["presolve_iterations"].get<long>(), 4);
+  EXPECT_EQ(hybrid_summary["presolve_fallbacks"], 0);
+  EXPECT_GT(hybrid_summary["newton_iterations_total"].get<long>(), hybrid_summary["presolve_iterations"].get<long>());
+  EXPECT_LT((hybrid - nonlinear).cwiseAbs().maxCoeff(), 0.01 * s);
+}
+
 TYPED_TEST(Newton, CalibratedLatticeAtRestStaysAtRest) {
   // A tank filled with the lattice, gravity off: with the calibrated mass and boundary volumes
   // every particle has rho0 (docs/design.md §2a), so nothing moves -- to round-off.

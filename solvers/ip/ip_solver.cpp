@@ -35,7 +35,8 @@ HessianMode hessian_mode(IpHessianModel model) {
   throw std::invalid_argument("unknown hessian model");
 }
 
-PotentialSettings potential_settings(const Scene& scene) {
+/// The potential's settings; `linearized` selects the linearized bulk term.
+PotentialSettings potential_settings(const Scene& scene, bool linearized) {
   PotentialSettings p;
   p.bulk.bulk_modulus = scene.fluid.bulk_modulus;
   p.bulk.compression_only = scene.ip.compression_only;
@@ -46,8 +47,22 @@ PotentialSettings potential_settings(const Scene& scene) {
   p.barrier_stiffness = scene.ip.barrier_stiffness;
   p.monotone_active_set = scene.ip.monotone_active_set;
   p.neighbor_skin = scene.ip.neighbor_skin;
-  p.linearized_bulk = scene.ip.bulk_model == IpBulkModel::linearized;
+  p.linearized_bulk = linearized;
   return p;
+}
+
+/// Adds a pre-solve's work (the hybrid model's linearized Newton) into the step's report.
+void add_presolve(NewtonReport& report, const NewtonReport& pre) {
+  report.iterations += pre.iterations;
+  report.backtracks += pre.backtracks;
+  report.line_search_failures += pre.line_search_failures;
+  report.hessian_s += pre.hessian_s;
+  report.line_search_s += pre.line_search_s;
+  report.linear.factorization_s += pre.linear.factorization_s;
+  report.linear.solve_s += pre.linear.solve_s;
+  report.linear.analyses += pre.linear.analyses;
+  report.linear.analysis_s += pre.linear.analysis_s;
+  report.linear.factorizations += pre.linear.factorizations;
 }
 
 /// The Schur path needs the Gauss-Newton structure; the projected model has pair blocks.
@@ -76,7 +91,7 @@ class IpSolver : public Solver<Dim> {
       : world_(world),
         settings_(scene.ip),
         dt_(dt > 0 ? dt : scene.ip.dt),
-        potential_(world, potential_settings(scene)),
+        potential_(world, potential_settings(scene, scene.ip.bulk_model == IpBulkModel::linearized)),
         newton_(NewtonSettings{}, make_newton_step_solver(linear_name(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
@@ -85,6 +100,10 @@ class IpSolver : public Solver<Dim> {
       newton_.settings().on_iteration = [this](const NewtonIteration& it) {
         trace_.push_back({stats_.steps + 1, step_time_, potential_.dt(), it, problem_.last_change()});
       };
+    }
+    if (settings_.bulk_model == IpBulkModel::hybrid) {
+      linearized_ = std::make_unique<IncrementalPotential<Dim>>(world, potential_settings(scene, true));
+      linearized_problem_ = std::make_unique<PotentialProblem<Dim>>(*linearized_, 0.0);
     }
     characteristic_speed_ = characteristic_speed(world, dt_);
     pressure_.assign(world.fluid.size(), 0.0);
@@ -116,7 +135,10 @@ class IpSolver : public Solver<Dim> {
       step_time_ = t;
       const double psi_start = potential_.potential_energy(x_old);
       Eigen::VectorXd x = start_point(x_old, velocity, dt);
+      NewtonReport presolve;
+      if (linearized_) presolve = hybrid_start(x_old, velocity, t, dt, x);
       report = minimize(x, t, r);
+      add_presolve(report, presolve);
       fluid.position = as_points<Dim>(x);
       fluid.velocity = (fluid.position - x_old) / dt;
       energy = step_energy<Dim>(fluid.mass, psi_start, potential_.potential_energy(fluid.position),
@@ -211,12 +233,26 @@ class IpSolver : public Solver<Dim> {
     return x;
   }
 
-  /// Minimizes E from x (overwritten). An L-BFGS failure is recorded in r.
+  /// The hybrid model's start: the linearized potential minimized from x, taken as the start
+  /// of the nonlinear solve where the nonlinear E is finite there (else x stays, counted).
+  NewtonReport hybrid_start(const Points<Dim>& x_old, const Points<Dim>& velocity, double t, double dt,
+                            Eigen::VectorXd& x) {
+    linearized_->begin_step(x_old, velocity, dt, t + dt);
+    newton_.settings().step_tolerance = velocity_bound(dt) * dt;
+    Eigen::VectorXd y = x;
+    const NewtonReport report = newton_.minimize(*linearized_problem_, y);
+    stats_.presolve_iterations += report.iterations;
+    if (std::isfinite(potential_.value(as_points<Dim>(y)))) x.swap(y);
+    else ++stats_.presolve_fallbacks;
+    return report;
+  }
+
   /// The stop rule's velocity bound: a fraction of max(h |g|, the characteristic speed).
   double velocity_bound(double dt) const {
     return settings_.velocity_tolerance * std::max(dt * world_.gravity.norm(), characteristic_speed_);
   }
 
+  /// Minimizes E from x (overwritten). An L-BFGS failure is recorded in r.
   NewtonReport minimize(Eigen::VectorXd& x, double t, StepResult& r) {
     const double dt = potential_.dt();
     newton_.settings().step_tolerance = velocity_bound(dt) * dt;
@@ -282,6 +318,8 @@ class IpSolver : public Solver<Dim> {
   IncrementalPotential<Dim> potential_;
   ProjectedNewton newton_;
   PotentialProblem<Dim> problem_;
+  std::unique_ptr<IncrementalPotential<Dim>> linearized_;  // the hybrid model's pre-solve
+  std::unique_ptr<PotentialProblem<Dim>> linearized_problem_;
   std::unique_ptr<ViscosityEnergy<Dim>> viscosity_;
   double characteristic_speed_ = 1;
   std::vector<double> pressure_;

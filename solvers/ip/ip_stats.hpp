@@ -23,6 +23,8 @@ struct IpStats {
   int line_search_failures = 0;
   int cap_hits = 0;
   int analyses = 0;
+  long presolve_iterations = 0;  // hybrid bulk model: Newton iterations on the linearized model
+  int presolve_fallbacks = 0;    // ... steps whose linearized solution the nonlinear E rejected
   long viscosity_iterations = 0;
   double viscosity_s = 0;
   double hessian_s = 0, line_search_s = 0, factorization_s = 0, solve_s = 0, analysis_s = 0;
@@ -78,6 +80,7 @@ struct IpStats {
         {"line_search_failures", line_search_failures},
         {"cap_hits", cap_hits},
         {"analyses", analyses},
+        {"presolve", {presolve_iterations, presolve_fallbacks}},
         {"viscosity_iterations", viscosity_iterations},
         {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
         {"min_boundary_distance", std::isfinite(min_boundary_distance)
@@ -96,6 +99,8 @@ struct IpStats {
     line_search_failures = j.at("line_search_failures");
     cap_hits = j.at("cap_hits");
     analyses = j.at("analyses");
+    const std::vector<long> presolve = j.value("presolve", std::vector<long>{0, 0});
+    presolve_iterations = presolve.at(0), presolve_fallbacks = static_cast<int>(presolve.at(1));
     viscosity_iterations = j.at("viscosity_iterations");
     const std::vector<double> s = j.at("seconds");
     viscosity_s = s.at(0), hessian_s = s.at(1), line_search_s = s.at(2);
@@ -121,6 +126,8 @@ struct IpStats {
     summary["min_boundary_distance"] =
         std::isfinite(min_boundary_distance) ? nlohmann::json(min_boundary_distance) : nlohmann::json(nullptr);
     summary["symbolic_analyses"] = analyses;
+    summary["presolve_iterations"] = presolve_iterations;
+    summary["presolve_fallbacks"] = presolve_fallbacks;
     auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     summary["energy_check"] = {{"checked_steps", energy_checked},
                                {"unchecked_steps", energy_unchecked},
