@@ -11,6 +11,7 @@
 #include "app/render.hpp"
 #include "app/run.hpp"
 #include "app/stress.hpp"
+#include "optim/parallel_runtime.hpp"
 #include "scenes/scene_parser.hpp"
 #include "solvers/solver.hpp"
 
@@ -199,6 +200,9 @@ int render_command(const ipsph::RenderOptions& render) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // MPI and hypre for the pcg linear solve: started on first use (or at once under mpirun),
+  // finalized when main returns (optim/parallel_runtime.hpp).
+  const ipsph::ParallelRuntime parallel_runtime;
   CLI::App app{"ipsph: SPH fluids by incremental-potential minimization, beside a WCSPH baseline"};
   app.set_version_flag("--version", std::string("ipsph ") + IPSPH_VERSION);
   app.require_subcommand(1);

@@ -1,5 +1,7 @@
 #include "optim/linear_solver.hpp"
 
+#include "optim/pcg_step.hpp"
+
 #include <Eigen/Dense>
 #include <omp.h>
 #include <chrono>
@@ -130,10 +132,12 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
   return p;
 }
 
-std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name) {
+std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name,
+                                                          const LinearSolveSettings& settings) {
   if (name == "full") return std::make_unique<FullCholeskyStep>();
   if (name == "schur") return std::make_unique<SchurCholeskyStep>();
-  throw std::invalid_argument("unknown linear solve '" + name + "' (expected full or schur)");
+  if (name == "pcg") return std::make_unique<PcgStep>(settings.pcg_row_tolerance, settings.pcg_max_iterations);
+  throw std::invalid_argument("unknown linear solve '" + name + "' (expected full, schur or pcg)");
 }
 
 }  // namespace ipsph

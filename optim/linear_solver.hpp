@@ -6,6 +6,7 @@
 //    (supernodal LL^T), reusing the symbolic analysis while the pattern does not change.
 //  - SchurCholeskyStep uses the Woodbury identity (docs/design.md §2b, optim/schur_system.hpp):
 //    one unknown per active row; S is factorized with CHOLMOD. Requires extra = 0.
+//  - PcgStep (optim/pcg_step.hpp) solves the same reduced system by AMG-preconditioned CG.
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Sparse>
@@ -26,6 +27,11 @@ struct LinearSolveTimings {
   int factorizations = 0;
   long last_nonzeros = 0;      // nonzeros of the last factorized matrix (one triangle + diag)
   int last_size = 0;
+  // The iterative path (optim/pcg_step.hpp): CG iterations and solves, solves that stopped at
+  // the iteration cap.
+  long cg_iterations = 0;
+  int cg_solves = 0;
+  int cg_unconverged = 0;
 };
 
 /// CHOLMOD Cholesky of a sparse SPD matrix with symbolic-analysis reuse: supernodal LL^T
@@ -79,6 +85,14 @@ class SchurCholeskyStep : public NewtonStepSolver {
 /// Assembles H = B + R^T W R + extra as a sparse matrix (both triangles).
 Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& hessian);
 
-std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name);
+struct LinearSolveSettings {
+  // The PCG step's RMS residual per active row of the reduced system (optim/pcg_step.hpp).
+  double pcg_row_tolerance = 1e-6;
+  int pcg_max_iterations = 500;
+};
+
+/// "full", "schur" or "pcg".
+std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name,
+                                                          const LinearSolveSettings& settings = {});
 
 }  // namespace ipsph

@@ -63,8 +63,8 @@ struct DfsphSettings {
 
 /// Hessian model of the bulk term (solvers.ip.hessian); the IP solver maps it onto energy's.
 enum class IpHessianModel { gauss_newton, lumped, projected };
-/// How the Newton system is solved (solvers.ip.linear).
-enum class IpLinearSolve { schur, full };
+/// How the Newton system is solved (solvers.ip.linear); auto: schur below a size, pcg above.
+enum class IpLinearSolve { automatic, schur, full, pcg };
 /// Where Newton starts (solvers.ip.start_point): x^n + h v^n, or x^n + h v^n + h^2 g.
 enum class IpStartPoint { inertial, prediction };
 /// The minimizer of the incremental potential (solvers.ip.minimizer).
@@ -86,7 +86,8 @@ inline const std::vector<Spelling<IpHessianModel>> ip_hessian_words = {
     {IpHessianModel::lumped, "lumped"},
     {IpHessianModel::projected, "projected"}};
 inline const std::vector<Spelling<IpLinearSolve>> ip_linear_words = {
-    {IpLinearSolve::schur, "schur"}, {IpLinearSolve::full, "full"}};
+    {IpLinearSolve::automatic, "auto"}, {IpLinearSolve::schur, "schur"},
+    {IpLinearSolve::full, "full"}, {IpLinearSolve::pcg, "pcg"}};
 inline const std::vector<Spelling<IpStartPoint>> ip_start_point_words = {
     {IpStartPoint::prediction, "prediction"}, {IpStartPoint::inertial, "inertial"}};
 inline const std::vector<Spelling<IpMinimizer>> ip_minimizer_words = {
@@ -108,7 +109,8 @@ std::string to_string(OnIterationCap policy);
 struct IpSettings {
   double dt = 0.002;  // fixed step, s
   IpHessianModel hessian = IpHessianModel::gauss_newton;
-  IpLinearSolve linear = IpLinearSolve::schur;  // the projected model always solves in full
+  IpLinearSolve linear = IpLinearSolve::automatic;  // the projected model always solves in full
+  double pcg_tolerance = 0.001;  // pcg: RMS residual per row of the reduced system / density_tolerance
   IpStartPoint start_point = IpStartPoint::inertial;
   IpMinimizer minimizer = IpMinimizer::newton;  // lbfgs: NLopt, for comparison
   IpBulkModel bulk_model = IpBulkModel::nonlinear;  // linearized: J about x^n (Xie et al. 2023)

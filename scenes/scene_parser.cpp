@@ -216,7 +216,8 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "bulk_model"});
+         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "bulk_model",
+         "pcg_tolerance"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
     reader.choice("linear", settings.linear, ip_linear_words);
@@ -230,6 +231,7 @@ class SceneParser {
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
     reader.number("velocity_tolerance", settings.velocity_tolerance, Bound::positive);
     reader.number("density_tolerance", settings.density_tolerance, Bound::positive);
+    reader.number("pcg_tolerance", settings.pcg_tolerance, Bound::positive);
     reader.integer("max_iterations", settings.max_iterations, 1);
     reader.choice("on_max_iterations", settings.on_max_iterations, on_iteration_cap_words);
     reader.number("barrier_distance", settings.barrier_distance, Bound::non_negative);

@@ -26,6 +26,8 @@
 #include "solvers/solver.hpp"
 #include "energy/incremental_potential.hpp"
 #include "optim/linear_solver.hpp"
+#include "optim/pcg_step.hpp"
+#include "optim/schur_system.hpp"
 #include "optim/lbfgs_nlopt.hpp"
 #include "optim/projected_newton.hpp"
 #include "scenes/build_world.hpp"
@@ -110,14 +112,16 @@ std::vector<int> block_counts(int dim) {
 // ---------------------------------------------------------------------------------------------
 // (a) Full and Schur steps.
 
+/// The Newton system at a compressed, jittered block in the corner of a tank, the lowest layers
+/// inside d_hat = s/2 of the walls, random velocities, gravity: H (as the potential builds it
+/// in `mode`) and rhs = -grad E at the block.
 template <int Dim>
-void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
-                              HessianMode mode = HessianMode::gauss_newton) {
+void compressed_tank_system(double bulk_modulus, double dt, HessianMode mode, StructuredHessian& h,
+                            Eigen::VectorXd& rhs, double* particle_mass = nullptr) {
   const double s = 0.01;
   World<Dim> world = make_tank_world<Dim>(s, 8, bulk_modulus);
   world.gravity = Vec<Dim>::Zero();
   world.gravity[1] = -9.81;
-  // Compressed and jittered, the lowest layers inside d_hat = s/2 of the walls.
   const Points<Dim> x = corner_block<Dim>(s, block_counts(Dim), 0.93, 0.1, 7);
   world.fluid.position = x;
   std::mt19937 rng(8);
@@ -131,11 +135,20 @@ void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
   settings.hessian_mode = mode;
   IncrementalPotential<Dim> potential(world, settings);
   potential.begin_step(x, v, dt, dt);
-  StructuredHessian h;
   potential.hessian(x, h);
   Eigen::VectorXd g;
   potential.gradient(x, g);
-  const Eigen::VectorXd rhs = -g;
+  rhs = -g;
+  if (particle_mass) *particle_mass = world.fluid.mass;
+}
+
+template <int Dim>
+void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
+                              HessianMode mode = HessianMode::gauss_newton) {
+  StructuredHessian h;
+  Eigen::VectorXd rhs;
+  double mass = 0;
+  compressed_tank_system<Dim>(bulk_modulus, dt, mode, h, rhs, &mass);
 
   // The case has what it should: active rows, and barrier blocks beyond the mass.
   ASSERT_GT(h.rows.rows(), 5);
@@ -143,8 +156,7 @@ void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
   int barrier_blocks = 0;
   for (int i = 0; i < h.size() / Dim; ++i) {
     const Eigen::MatrixXd block = h.blocks.middleCols(Dim * i, Dim);
-    barrier_blocks += (block - world.fluid.mass * Eigen::MatrixXd::Identity(Dim, Dim)).norm() >
-                      1e-6 * world.fluid.mass;
+    barrier_blocks += (block - mass * Eigen::MatrixXd::Identity(Dim, Dim)).norm() > 1e-6 * mass;
   }
   ASSERT_GE(barrier_blocks, 3);
 
@@ -182,14 +194,11 @@ void check_full_against_schur(double bulk_modulus, double dt, double tolerance,
             tolerance * lambda_schur.lpNorm<Eigen::Infinity>());
 
   // The Schur path needs H = B + R^T W R: with the projected pair blocks it refuses.
-  PotentialSettings projected = settings;
-  projected.hessian_mode = HessianMode::projected;
-  IncrementalPotential<Dim> with_pairs(world, projected);
-  with_pairs.begin_step(x, v, dt, dt);
   StructuredHessian h2;
-  with_pairs.hessian(x, h2);
+  Eigen::VectorXd rhs2;
+  compressed_tank_system<Dim>(bulk_modulus, dt, HessianMode::projected, h2, rhs2);
   ASSERT_TRUE(h2.has_extra());
-  EXPECT_THROW(schur.solve(h2, rhs, nullptr, timings), std::invalid_argument);
+  EXPECT_THROW(schur.solve(h2, rhs2, nullptr, timings), std::invalid_argument);
 }
 
 TYPED_TEST(Newton, FullAndSchurStepsAgree) {
@@ -203,6 +212,64 @@ TYPED_TEST(Newton, FullAndSchurStepsAgreeAtRealStiffness) {
   // kappa = 2.2 GPa: H = M + h^2 kappa (...) has a condition number ~1e6-1e7; both are
   // backward stable, so they agree to ~cond * eps.
   check_full_against_schur<TypeParam::value>(2.2e9, 0.005, 1e-8);
+}
+
+// The iterative step (optim/pcg_step.hpp): CG with BoomerAMG on the reduced system keeps its
+// promise |S lambda - R_a B^-1 rhs|_2 <= tol sqrt(m), and so gives CHOLMOD's Newton step to
+// that tolerance; a warm start from its own answer costs (almost) nothing.
+template <int Dim>
+void check_pcg_against_schur(double bulk_modulus, double dt) {
+  StructuredHessian h;
+  Eigen::VectorXd rhs;
+  compressed_tank_system<Dim>(bulk_modulus, dt, HessianMode::gauss_newton, h, rhs);
+  SchurCholeskyStep schur;
+  LinearSolveTimings schur_timings;
+  Eigen::VectorXd lambda_schur;
+  const Eigen::VectorXd p_schur = schur.solve(h, rhs, &lambda_schur, schur_timings);
+  SchurSystem system;
+  form_schur_system(h, system);
+  const int m = system.size();
+  ASSERT_GT(m, 5);
+  const Eigen::VectorXd b = schur_rhs(system, rhs);
+
+  double previous_difference = std::numeric_limits<double>::infinity();
+  for (const double row_tolerance : {1e-3, 1e-6, 1e-10}) {
+    PcgStep pcg(row_tolerance);
+    LinearSolveTimings timings;
+    Eigen::VectorXd lambda;
+    const Eigen::VectorXd p = pcg.solve(h, rhs, &lambda, timings);
+    ASSERT_EQ(lambda.size(), h.rows.rows());
+    Eigen::VectorXd active_lambda(m);
+    for (int k = 0; k < m; ++k) active_lambda[k] = lambda[system.active[k]];
+    const double residual = (system.S * active_lambda - b).norm();
+    const double step_difference =
+        (p - p_schur).lpNorm<Eigen::Infinity>() / p_schur.lpNorm<Eigen::Infinity>();
+    if (verbose())
+      std::printf("  pcg tol %.0e: rows %d, residual %.2e / |b| %.2e, cg %ld, step diff %.2e\n",
+                  row_tolerance, m, residual, b.norm(), timings.cg_iterations, step_difference);
+    EXPECT_LE(residual, row_tolerance * std::sqrt(m));
+    EXPECT_EQ(timings.cg_solves, 1);
+    EXPECT_EQ(timings.cg_unconverged, 0);
+    // The error of the step is B^-1 R_a^T S^-1 r: it shrinks with the tolerance, down to
+    // round-off (the Schur step itself agrees with the full one to 1e-8 at real stiffness).
+    EXPECT_LT(step_difference, std::max(1e-7, previous_difference));
+    previous_difference = step_difference;
+    if (row_tolerance < 1e-8) {
+      EXPECT_LT((lambda - lambda_schur).lpNorm<Eigen::Infinity>(), 1e-6 * lambda_schur.lpNorm<Eigen::Infinity>());
+      // Warm start: the same system again starts from the answer.
+      LinearSolveTimings again;
+      pcg.solve(h, rhs, &lambda, again);
+      EXPECT_LT(again.cg_iterations, timings.cg_iterations);
+    }
+  }
+  EXPECT_LT(previous_difference, 1e-7);
+}
+
+TYPED_TEST(Newton, PcgStepMatchesTheCholmodStep) {
+  check_pcg_against_schur<TypeParam::value>(1e6, 0.005);
+}
+TYPED_TEST(Newton, PcgStepMatchesTheCholmodStepAtRealStiffness) {
+  check_pcg_against_schur<TypeParam::value>(2.2e9, 0.005);
 }
 
 // ---------------------------------------------------------------------------------------------

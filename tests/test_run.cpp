@@ -73,3 +73,47 @@ TEST(RunBlocks, AFinerBlockSpacingStartsTheBlockCompressed) {
 
 }  // namespace
 }  // namespace ipsph
+
+namespace ipsph {
+namespace {
+
+// The iterative linear solve (solvers.ip.linear = "pcg", docs/solver.md "Iterative path") on
+// real water: at its default tolerance Newton takes the iterations it takes with CHOLMOD
+// (within 5 %) and the particles end where they do with CHOLMOD (to a small fraction of a
+// spacing), over the first 20 steps of the dam break; and the run reports its CG iterations.
+TEST(RunLinearSolve, PcgFollowsTheCholmodRunOnTheWaterDamBreak) {
+  testing_support::TempFolder folder;
+  auto run = [&](const std::string& linear) {
+    RunOptions options;
+    options.scene_path = "scenes/dam_break_2d.json";
+    options.solver = "ip";
+    options.out_dir = (folder.path() / linear).string();
+    options.dt = 0.001;
+    options.end_time = 0.02;
+    options.threads = 1;
+    options.quiet = true;
+    options.overrides = {"fluid.bulk_modulus=2.2e9", "output_interval=0.02", "solvers.ip.linear=" + linear};
+    return run_scene(options);
+  };
+  const RunOutcome schur = run("schur");
+  const RunOutcome pcg = run("pcg");
+  ASSERT_EQ(schur.exit_code, exit_ok) << schur.summary["message"];
+  ASSERT_EQ(pcg.exit_code, exit_ok) << pcg.summary["message"];
+  EXPECT_EQ(schur.summary["ip"]["linear"], "schur");
+  EXPECT_EQ(pcg.summary["ip"]["linear"], "pcg");
+  const double its_schur = schur.summary["newton_iterations_total"].get<double>();
+  const double its_pcg = pcg.summary["newton_iterations_total"].get<double>();
+  EXPECT_NEAR(its_pcg, its_schur, 0.05 * its_schur);
+  EXPECT_EQ(schur.summary["timing"]["cg_iterations"], 0);
+  EXPECT_GE(pcg.summary["timing"]["cg_iterations"].get<long>(), its_pcg);
+  EXPECT_EQ(pcg.summary["timing"]["cg_unconverged_solves"], 0);
+  const auto a = read_frame_series(folder.path() / "schur");
+  const auto b = read_frame_series(folder.path() / "pcg");
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_GE(a.size(), 2u);
+  const double spacing = 0.0028575;
+  EXPECT_LT(position_rms(a.back(), b.back()), 0.01 * spacing);
+}
+
+}  // namespace
+}  // namespace ipsph

@@ -50,10 +50,22 @@ PotentialSettings potential_settings(const Scene& scene) {
   return p;
 }
 
-/// The Schur path needs the Gauss-Newton structure; the projected model has pair blocks.
-std::string linear_name(const Scene& scene) {
-  return scene.ip.hessian == IpHessianModel::projected ? to_string(IpLinearSolve::full)
-                                                        : to_string(scene.ip.linear);
+/// Fluid particles from which `linear = "auto"` takes the iterative path (docs/solver.md,
+/// "Iterative path": the measured crossover of schur and pcg on the 2D dam break).
+constexpr long pcg_crossover_particles = 20000;
+
+/// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
+std::string linear_name(const Scene& scene, long particles) {
+  if (scene.ip.hessian == IpHessianModel::projected) return to_string(IpLinearSolve::full);
+  if (scene.ip.linear != IpLinearSolve::automatic) return to_string(scene.ip.linear);
+  return to_string(particles >= pcg_crossover_particles ? IpLinearSolve::pcg : IpLinearSolve::schur);
+}
+
+/// The PCG step's tolerance: a residual in the volume ratio per row, a fraction of eps_rho.
+LinearSolveSettings linear_settings(const Scene& scene) {
+  LinearSolveSettings settings;
+  settings.pcg_row_tolerance = scene.ip.pcg_tolerance * scene.ip.density_tolerance;
+  return settings;
 }
 
 /// Characteristic speed of a scene: the fastest initial particle or the free-fall speed over
@@ -77,7 +89,7 @@ class IpSolver : public Solver<Dim> {
         settings_(scene.ip),
         dt_(dt > 0 ? dt : scene.ip.dt),
         potential_(world, potential_settings(scene)),
-        newton_(NewtonSettings{}, make_newton_step_solver(linear_name(scene))),
+        newton_(NewtonSettings{}, make_newton_step_solver(linear_name(scene, world.fluid.size()), linear_settings(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
     if (settings_.trace_newton) {
@@ -310,6 +322,10 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                        {"factorization_s", stats_.factorization_s},
                        {"symbolic_analysis_s", stats_.analysis_s},
                        {"solve_s", stats_.solve_s},
+                       {"cg_iterations", stats_.cg_iterations},
+                       {"cg_iterations_per_newton_iteration",
+                        stats_.iterations_total ? static_cast<double>(stats_.cg_iterations) / stats_.iterations_total : 0.0},
+                       {"cg_unconverged_solves", stats_.cg_unconverged},
                        {"line_search_s", stats_.line_search_s}};
   summary["ip"] = {{"dt", dt_},
                    {"hessian", to_string(settings_.hessian)},

@@ -24,6 +24,8 @@ struct IpStats {
   int cap_hits = 0;
   int analyses = 0;
   long viscosity_iterations = 0;
+  long cg_iterations = 0;  // the pcg linear solve's (optim/pcg_step.hpp)
+  int cg_unconverged = 0;
   double viscosity_s = 0;
   double hessian_s = 0, line_search_s = 0, factorization_s = 0, solve_s = 0, analysis_s = 0;
   double min_boundary_distance = std::numeric_limits<double>::infinity();
@@ -59,6 +61,8 @@ struct IpStats {
     solve_s += report.linear.solve_s;
     analyses += report.linear.analyses;
     analysis_s += report.linear.analysis_s;
+    cg_iterations += report.linear.cg_iterations;
+    cg_unconverged += report.linear.cg_unconverged;
   }
 
   /// A double as text that std::stod reads back exactly, infinities included.
@@ -79,6 +83,8 @@ struct IpStats {
         {"cap_hits", cap_hits},
         {"analyses", analyses},
         {"viscosity_iterations", viscosity_iterations},
+        {"cg_iterations", cg_iterations},
+        {"cg_unconverged", cg_unconverged},
         {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
         {"min_boundary_distance", std::isfinite(min_boundary_distance)
                                       ? nlohmann::json(min_boundary_distance)
@@ -97,6 +103,8 @@ struct IpStats {
     cap_hits = j.at("cap_hits");
     analyses = j.at("analyses");
     viscosity_iterations = j.at("viscosity_iterations");
+    cg_iterations = j.value("cg_iterations", 0L);  // absent in older checkpoints
+    cg_unconverged = j.value("cg_unconverged", 0);
     const std::vector<double> s = j.at("seconds");
     viscosity_s = s.at(0), hessian_s = s.at(1), line_search_s = s.at(2);
     factorization_s = s.at(3), solve_s = s.at(4), analysis_s = s.at(5);

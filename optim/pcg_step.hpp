@@ -1,0 +1,37 @@
+#pragma once
+// The iterative Newton step for large systems (docs/solver.md "Iterative path"): the reduced
+// system of the Schur step (optim/schur_system.hpp), S lambda = R_a B^{-1} rhs, solved by CG
+// preconditioned with BoomerAMG (optim/amg_pcg.hpp), then p = B^{-1} (rhs - R_a^T lambda).
+//
+// Inexact Newton: CG stops at |r|_2 <= row_tolerance sqrt(m), an RMS residual per active row.
+// A row of R is dJ_i/dx, so the residual is an error in the predicted volume ratio of the
+// step: the IP solver ties row_tolerance to the density tolerance (docs/scenes.md).
+// Warm start: lambda starts from the previous solve's multipliers on the rows active in both.
+
+#include <string>
+#include <vector>
+
+#include "optim/amg_pcg.hpp"
+#include "optim/linear_solver.hpp"
+#include "optim/schur_system.hpp"
+
+namespace ipsph {
+
+class PcgStep : public NewtonStepSolver {
+ public:
+  /// row_tolerance > 0: RMS residual per active row of S lambda = R_a B^{-1} rhs.
+  explicit PcgStep(double row_tolerance, int max_iterations = 500);
+  std::string name() const override { return "pcg"; }
+  Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
+                        Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+
+ private:
+  Eigen::VectorXd warm_start() const;
+
+  double row_tolerance_;
+  int max_iterations_;
+  SchurSystem system_;
+  Eigen::VectorXd previous_;  // multipliers of every row of the last solve (0: inactive)
+};
+
+}  // namespace ipsph
