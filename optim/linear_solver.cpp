@@ -1,6 +1,7 @@
 #include "optim/linear_solver.hpp"
 
 #include "optim/pcg_step.hpp"
+#include "optim/stopwatch.hpp"
 
 #include <Eigen/Dense>
 #include <omp.h>
@@ -11,10 +12,7 @@ namespace ipsph {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+using Clock = StopwatchClock;
 
 Eigen::SparseMatrix<double> block_diagonal(const Eigen::MatrixXd& blocks, int block_size) {
   const int n = static_cast<int>(blocks.cols());

@@ -1,5 +1,5 @@
 #pragma once
-// The iterative Newton step for large systems (docs/solver.md "Iterative path"): the reduced
+// The iterative Newton step for large systems (docs/performance.md, "Iterative path"): the reduced
 // system of the Schur step (optim/schur_system.hpp), S lambda = R_a B^{-1} rhs, solved by CG
 // preconditioned with BoomerAMG (optim/amg_pcg.hpp), then p = B^{-1} (rhs - R_a^T lambda).
 //
@@ -26,7 +26,10 @@ class PcgStep : public NewtonStepSolver {
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
 
  private:
-  Eigen::VectorXd warm_start() const;
+  /// The previous multipliers on the active rows (0 where none, or if the rows changed).
+  Eigen::VectorXd warm_start(long rows) const;
+  /// lambda of S lambda = R_a B^{-1} rhs for the formed system (at least one active row).
+  Eigen::VectorXd reduced_solve(const Eigen::VectorXd& rhs, long rows, LinearSolveTimings& timings);
 
   double row_tolerance_;
   int max_iterations_;

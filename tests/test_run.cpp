@@ -77,7 +77,7 @@ TEST(RunBlocks, AFinerBlockSpacingStartsTheBlockCompressed) {
 namespace ipsph {
 namespace {
 
-// The iterative linear solve (solvers.ip.linear = "pcg", docs/solver.md "Iterative path") on
+// The iterative linear solve (solvers.ip.linear = "pcg", docs/performance.md, "Iterative path") on
 // real water: at its default tolerance Newton takes the iterations it takes with CHOLMOD
 // (within 5 %) and the particles end where they do with CHOLMOD (to a small fraction of a
 // spacing), over the first 20 steps of the dam break; and the run reports its CG iterations.

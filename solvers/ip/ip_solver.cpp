@@ -50,9 +50,9 @@ PotentialSettings potential_settings(const Scene& scene) {
   return p;
 }
 
-/// Fluid particles from which `linear = "auto"` takes the iterative path (docs/solver.md,
+/// Fluid particles from which `linear = "auto"` takes the iterative path (docs/performance.md,
 /// "Iterative path": the measured crossover of schur and pcg on the 2D dam break).
-constexpr long pcg_crossover_particles = 20000;
+constexpr long pcg_crossover_particles = 50000;
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
 std::string linear_name(const Scene& scene, long particles) {
