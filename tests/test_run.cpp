@@ -95,7 +95,8 @@ TEST(RunLinearSolve, PcgFollowsTheCholmodRunOnTheWaterDamBreak) {
     options.overrides = {"fluid.bulk_modulus=2.2e9", "output_interval=0.02", "solvers.ip.linear=" + linear};
     return run_scene(options);
   };
-  const RunOutcome schur = run("schur");
+  // 800 particles: "auto" (the default) takes the direct path.
+  const RunOutcome schur = run("auto");
   const RunOutcome pcg = run("pcg");
   ASSERT_EQ(schur.exit_code, exit_ok) << schur.summary["message"];
   ASSERT_EQ(pcg.exit_code, exit_ok) << pcg.summary["message"];
@@ -107,7 +108,7 @@ TEST(RunLinearSolve, PcgFollowsTheCholmodRunOnTheWaterDamBreak) {
   EXPECT_EQ(schur.summary["timing"]["cg_iterations"], 0);
   EXPECT_GE(pcg.summary["timing"]["cg_iterations"].get<long>(), its_pcg);
   EXPECT_EQ(pcg.summary["timing"]["cg_unconverged_solves"], 0);
-  const auto a = read_frame_series(folder.path() / "schur");
+  const auto a = read_frame_series(folder.path() / "auto");
   const auto b = read_frame_series(folder.path() / "pcg");
   ASSERT_EQ(a.size(), b.size());
   ASSERT_GE(a.size(), 2u);
