@@ -110,6 +110,10 @@ AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::Ve
                            Eigen::VectorXd& x, const AmgPcgSettings& settings) {
   if (!(settings.absolute_tolerance > 0)) throw std::invalid_argument("AMG-PCG needs a tolerance > 0");
   ensure_parallel_runtime();
+  int ranks = 1;
+  MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+  if (ranks != 1)  // every rank would claim all rows
+    throw std::runtime_error("the pcg linear solve runs on one MPI rank (not distributed yet)");
   AmgPcgReport report;
   auto start = Clock::now();
   std::vector<HYPRE_BigInt> indices(b.size());
