@@ -13,6 +13,7 @@
 #include "app/run.hpp"
 #include "app/stress.hpp"
 #include "app/thread_policy.hpp"
+#include "optim/parallel_runtime.hpp"
 #include "scenes/scene_parser.hpp"
 #include "solvers/solver.hpp"
 
@@ -221,6 +222,9 @@ int render_command(const ipsph::RenderOptions& render) {
 
 int main(int argc, char** argv) {
   ipsph::use_passive_wait_unless_set(argv);  // before anything else: it may restart the program
+  // MPI and hypre for the pcg linear solve: started on first use (or at once under mpirun),
+  // finalized when main returns (optim/parallel_runtime.hpp).
+  const ipsph::ParallelRuntime parallel_runtime;
   CLI::App app{"ipsph: SPH fluids by incremental-potential minimization, beside a WCSPH baseline"};
   app.set_version_flag("--version", std::string("ipsph ") + IPSPH_VERSION);
   app.require_subcommand(1);

@@ -1,5 +1,8 @@
 #include "optim/linear_solver.hpp"
 
+#include "optim/pcg_step.hpp"
+#include "optim/stopwatch.hpp"
+
 #include <Eigen/Dense>
 #include <amd.h>
 #include <omp.h>
@@ -10,10 +13,7 @@ namespace ipsph {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+using Clock = StopwatchClock;
 
 Eigen::SparseMatrix<double> block_diagonal(const Eigen::MatrixXd& blocks, int block_size) {
   const int n = static_cast<int>(blocks.cols());
@@ -204,10 +204,12 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
   return p;
 }
 
-std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name) {
+std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name,
+                                                          const LinearSolveSettings& settings) {
   if (name == "full") return std::make_unique<FullCholeskyStep>();
   if (name == "schur") return std::make_unique<SchurCholeskyStep>();
-  throw std::invalid_argument("unknown linear solve '" + name + "' (expected full or schur)");
+  if (name == "pcg") return std::make_unique<PcgStep>(settings.pcg_row_tolerance, settings.pcg_max_iterations);
+  throw std::invalid_argument("unknown linear solve '" + name + "' (expected full, schur or pcg)");
 }
 
 }  // namespace ipsph

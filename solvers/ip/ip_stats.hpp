@@ -26,6 +26,8 @@ struct IpStats {
   long presolve_iterations = 0;  // hybrid bulk model: Newton iterations on the linearized model
   int presolve_fallbacks = 0;    // ... steps whose linearized solution the nonlinear E rejected
   long viscosity_iterations = 0;
+  long cg_iterations = 0;  // the pcg linear solve's (optim/pcg_step.hpp)
+  int cg_unconverged = 0;
   double viscosity_s = 0;
   double hessian_s = 0, line_search_s = 0, factorization_s = 0, solve_s = 0, analysis_s = 0;
   double min_boundary_distance = std::numeric_limits<double>::infinity();
@@ -61,6 +63,8 @@ struct IpStats {
     solve_s += report.linear.solve_s;
     analyses += report.linear.analyses;
     analysis_s += report.linear.analysis_s;
+    cg_iterations += report.linear.cg_iterations;
+    cg_unconverged += report.linear.cg_unconverged;
   }
 
   /// A double as text that std::stod reads back exactly, infinities included.
@@ -82,6 +86,8 @@ struct IpStats {
         {"analyses", analyses},
         {"presolve", {presolve_iterations, presolve_fallbacks}},
         {"viscosity_iterations", viscosity_iterations},
+        {"cg_iterations", cg_iterations},
+        {"cg_unconverged", cg_unconverged},
         {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
         {"min_boundary_distance", std::isfinite(min_boundary_distance)
                                       ? nlohmann::json(min_boundary_distance)
@@ -102,6 +108,8 @@ struct IpStats {
     const std::vector<long> presolve = j.value("presolve", std::vector<long>{0, 0});
     presolve_iterations = presolve.at(0), presolve_fallbacks = static_cast<int>(presolve.at(1));
     viscosity_iterations = j.at("viscosity_iterations");
+    cg_iterations = j.value("cg_iterations", 0L);  // absent in older checkpoints
+    cg_unconverged = j.value("cg_unconverged", 0);
     const std::vector<double> s = j.at("seconds");
     viscosity_s = s.at(0), hessian_s = s.at(1), line_search_s = s.at(2);
     factorization_s = s.at(3), solve_s = s.at(4), analysis_s = s.at(5);

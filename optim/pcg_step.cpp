@@ -1,0 +1,61 @@
+#include "optim/pcg_step.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "optim/stopwatch.hpp"
+
+namespace ipsph {
+
+PcgStep::PcgStep(double row_tolerance, int max_iterations)
+    : row_tolerance_(row_tolerance), max_iterations_(max_iterations) {
+  if (!(row_tolerance > 0) || !std::isfinite(row_tolerance))
+    throw std::invalid_argument("the PCG step needs a row tolerance > 0");
+}
+
+Eigen::VectorXd PcgStep::warm_start(long rows) const {
+  const int m = system_.size();
+  Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
+  // Rows keep their index while the row count stays (one row per particle and sample).
+  if (previous_.size() != rows) return lambda;
+  for (int k = 0; k < m; ++k) lambda[k] = previous_[system_.active[k]];
+  return lambda;
+}
+
+Eigen::VectorXd PcgStep::reduced_solve(const Eigen::VectorXd& rhs, long rows,
+                                       LinearSolveTimings& timings) {
+  const int m = system_.size();
+  AmgPcgSettings settings;
+  settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(m));
+  settings.max_iterations = max_iterations_;
+  Eigen::VectorXd lambda = warm_start(rows);
+  const AmgPcgReport report = solve_amg_pcg(system_.S, schur_rhs(system_, rhs), lambda, settings);
+  timings.factorization_s += report.setup_s;
+  timings.solve_s += report.solve_s;
+  timings.last_size = m;
+  timings.last_nonzeros = (system_.S.nonZeros() + m) / 2;
+  timings.cg_iterations += report.iterations;
+  ++timings.cg_solves;
+  if (!report.converged) ++timings.cg_unconverged;
+  return lambda;
+}
+
+Eigen::VectorXd PcgStep::solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
+                               Eigen::VectorXd* multipliers, LinearSolveTimings& timings) {
+  const auto forming = StopwatchClock::now();
+  form_schur_system(h, system_);
+  timings.factorization_s += seconds_since(forming);
+  const long rows = h.weights.size();
+  const Eigen::VectorXd lambda = system_.size() > 0 ? reduced_solve(rhs, rows, timings) : Eigen::VectorXd();
+
+  const auto start = StopwatchClock::now();
+  Eigen::VectorXd p = schur_back_substitute(system_, rhs, lambda);
+  previous_.setZero(rows);
+  for (int k = 0; k < system_.size(); ++k) previous_[system_.active[k]] = lambda[k];
+  if (multipliers) *multipliers = previous_;
+  timings.solve_s += seconds_since(start);
+  return p;
+}
+
+}  // namespace ipsph
