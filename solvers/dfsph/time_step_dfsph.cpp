@@ -11,12 +11,6 @@
 namespace ipsph {
 
 namespace {
-// A sample pushes with twice the particle's own stiffness: the pair form of WCSPH, the sample
-// mirroring kappa_i (Akinci et al. 2012 use it once, as the reference implementation does; with
-// that the dam break's front ran through the far wall: 47 000 particle-steps outside against
-// 1 200 before the contact condition of keep_off_walls, docs/solver.md).
-constexpr double wall_factor = 2.0;
-
 /// Points of the lattice s Z^Dim other than 0 within the support radius: the neighbour count
 /// of a particle inside the initial block (8 in 2D and 26 in 3D at r_s = 2 s).
 template <int Dim>
@@ -119,34 +113,85 @@ void TimeStepDfsph<Dim>::compute_factors() {
   const BoundarySamples<Dim>& samples = now_->samples();
   const bool walls = now_->has_walls();
   const double volume = world_.fluid.rest_volume;
-  const double floor = 1e-6 / (world_.spacing * world_.spacing);
   const int n = world_.fluid.size();
   fluid_gradient_.resize(fluid.index.size());
   boundary_gradient_.resize(walls ? boundary.index.size() : 0);
   boundary_velocity_.resize(boundary_gradient_.size());
-  alpha_.resize(n);
+  boundary_share_.resize(boundary_gradient_.size());
+  pair_sum_.resize(n);
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    Vec<Dim> g_fluid = Vec<Dim>::Zero(), g_boundary = Vec<Dim>::Zero();
     double pair_sum = 0;
     for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k) {
       const Vec<Dim> g = volume * world_.kernel.gradient(x.col(i) - x.col(fluid.index[k]));
       fluid_gradient_[k] = g;
-      g_fluid += g;
       pair_sum += g.squaredNorm();
     }
-    if (walls) {
-      for (int k = boundary.offset[i]; k < boundary.offset[i + 1]; ++k) {
-        const int b = boundary.index[k];
-        const Vec<Dim> g =
-            samples.volume[b] * world_.kernel.gradient(x.col(i) - samples.position.col(b));
-        boundary_gradient_[k] = g;
-        boundary_velocity_[k] = world_.colliders[samples.collider[b]].velocity;
-        g_boundary += g;
-      }
+    pair_sum_[i] = pair_sum;
+    for (int k = boundary.offset[i]; walls && k < boundary.offset[i + 1]; ++k) {
+      const int b = boundary.index[k];
+      const Vec<Dim> r = x.col(i) - samples.position.col(b);
+      boundary_gradient_[k] = samples.volume[b] * world_.kernel.gradient(r);
+      boundary_share_[k] = world_.kernel.value(r);  // W_ib until weigh_samples
+      boundary_velocity_[k] = world_.colliders[samples.collider[b]].velocity;
     }
-    const double diagonal =
-        (g_fluid + wall_factor * g_boundary).dot(g_fluid + g_boundary) + pair_sum;
+  }
+  if (walls) weigh_samples();
+  compute_alpha();
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::weigh_samples() {
+  // A sample's stiffness is extrapolated from the fluid around it (Adami et al. 2012, the
+  // pressure boundaries of Band et al. 2018): kappa_b = sum_i w_ib kappa_i + G_b, with the
+  // Shepard weights w_ib = W_ib / sum_i W_ib and the hydrostatic part
+  // G_b = sum_i w_ib g . (x_b - x_i) (clamped at 0: no wall pulls). Mirroring the particle's
+  // own kappa instead (kappa_b = kappa_i) carries no pressure gradient along a wall: the
+  // column beside a side wall of a still tank lacked 15 % of its support and slid down,
+  // driving a circulation (docs/solver.md).
+  const Points<Dim>& x = world_.fluid.position;
+  const NeighborList& boundary = now_->boundary();
+  const BoundarySamples<Dim>& samples = now_->samples();
+  const int n = world_.fluid.size();
+  std::vector<double> weight(samples.size(), 0.0);
+  sample_gravity_.assign(samples.size(), 0.0);
+  for (int i = 0; i < n; ++i) {  // in index order: the same sums on any thread count
+    for (int k = boundary.offset[i]; k < boundary.offset[i + 1]; ++k) {
+      const int b = boundary.index[k];
+      weight[b] += boundary_share_[k];
+      sample_gravity_[b] +=
+          boundary_share_[k] * world_.gravity.dot(samples.position.col(b) - x.col(i));
+    }
+  }
+  for (int b = 0; b < samples.size(); ++b)
+    sample_gravity_[b] = weight[b] > 0 ? std::max(sample_gravity_[b] / weight[b], 0.0) : 0.0;
+  for (size_t k = 0; k < boundary.index.size(); ++k) {
+    const double w = weight[boundary.index[k]];
+    boundary_share_[k] = w > 0 ? boundary_share_[k] / w : 0.0;
+  }
+}
+
+template <int Dim>
+void TimeStepDfsph<Dim>::compute_alpha() {
+  // The diagonal of the Jacobi system: kappa_i moves v_i by -h (g_f + g_b + g_e) kappa_i
+  // (g_e = sum_b w_ib V_b grad W_ib: through the samples it feeds) and each neighbour j by
+  // h V_j grad W_ij kappa_i; the residual sees v_i through g_f + g_b. Left out: what kappa_i
+  // does to a neighbour j through a sample both see (a w_ib-weighted term of j's samples).
+  const NeighborList& fluid = now_->fluid();
+  const NeighborList& boundary = now_->boundary();
+  const bool walls = now_->has_walls();
+  const double floor = 1e-6 / (world_.spacing * world_.spacing);
+  const int n = world_.fluid.size();
+  alpha_.resize(n);
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    Vec<Dim> g_fluid = Vec<Dim>::Zero(), g_boundary = Vec<Dim>::Zero(), g_fed = Vec<Dim>::Zero();
+    for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k) g_fluid += fluid_gradient_[k];
+    for (int k = boundary.offset[i]; walls && k < boundary.offset[i + 1]; ++k) {
+      g_boundary += boundary_gradient_[k];
+      g_fed += boundary_share_[k] * boundary_gradient_[k];
+    }
+    const double diagonal = (g_fluid + g_boundary + g_fed).dot(g_fluid + g_boundary) + pair_sum_[i];
     alpha_[i] = diagonal > floor ? 1.0 / diagonal : 0.0;
   }
 }
@@ -193,15 +238,20 @@ void TimeStepDfsph<Dim>::apply(const std::vector<double>& delta_kappa, double dt
   const NeighborList& boundary = now_->boundary();
   const bool walls = now_->has_walls();
   const int n = world_.fluid.size();
+  // The samples' stiffness, extrapolated from the particles around them (weigh_samples).
+  std::vector<double>& sample = sample_kappa_;
+  sample.assign(walls ? now_->samples().size() : 0, 0.0);
+  for (int i = 0; i < n && walls; ++i)  // in index order: the same on any thread count
+    for (int k = boundary.offset[i]; k < boundary.offset[i + 1]; ++k)
+      sample[boundary.index[k]] += boundary_share_[k] * delta_kappa[i];
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const double own = delta_kappa[i];
     Vec<Dim> change = Vec<Dim>::Zero();
     for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k)
       change += (own + delta_kappa[fluid.index[k]]) * fluid_gradient_[k];
-    if (walls && own != 0)
-      for (int k = boundary.offset[i]; k < boundary.offset[i + 1]; ++k)
-        change += wall_factor * own * boundary_gradient_[k];
+    for (int k = boundary.offset[i]; walls && k < boundary.offset[i + 1]; ++k)
+      change += (own + sample[boundary.index[k]]) * boundary_gradient_[k];
     v.col(i) -= dt * change;
   }
 }
@@ -269,9 +319,11 @@ void TimeStepDfsph<Dim>::add_non_pressure(double dt) {
       a -= m * viscous.artificial(approach, d2, 0.5 * (density_[i] + density_[j])) * grad_w;
       if (viscous.nu > 0) a += viscous.laminar(density_[j], approach, d2, grad_w);
     }
-    for (int k = boundary.offset[i]; walls && viscous.alpha > 0 && k < boundary.offset[i + 1];
-         ++k) {
+    for (int k = boundary.offset[i]; walls && k < boundary.offset[i + 1]; ++k) {
       const int b = boundary.index[k];
+      // The samples' hydrostatic part G_b: the wall carrying the weight (weigh_samples).
+      a -= sample_gravity_[b] * boundary_gradient_[k];
+      if (viscous.alpha <= 0) continue;
       const Vec<Dim> between = x.col(i) - samples.position.col(b);
       const double approach = (v.col(i) - boundary_velocity_[k]).dot(between);
       // boundary_gradient_ holds V_b grad W: the AV force rho0 V_b Pi grad W

@@ -98,6 +98,8 @@ class TimeStepDfsph {
   DfsphStepStats attempt(double t, double dt);
   void prepare(double t);
   void compute_factors();
+  void weigh_samples();
+  void compute_alpha();
   void follow_reordering();
   double residuals(Solve solve, double dt, std::vector<double>& residual) const;
   std::vector<double> warm_started(Solve solve, double dt, const std::vector<double>& stored,
@@ -126,6 +128,10 @@ class TimeStepDfsph {
   std::vector<double> density_offset_;  // rho(x^{n+1}) - rho*, from the step's checks
   std::vector<Vec<Dim>> fluid_gradient_, boundary_gradient_;  // V grad W per neighbour pair
   std::vector<Vec<Dim>> boundary_velocity_;                   // per fluid-sample pair
+  std::vector<double> boundary_share_;  // w_ib = W_ib / sum_i W_ib, per fluid-sample pair
+  std::vector<double> pair_sum_;        // sum_j |V_j grad W_ij|^2, per particle
+  std::vector<double> sample_gravity_;  // G_b, per sample
+  std::vector<double> sample_kappa_;    // scratch of apply(): the samples' kappa
   std::vector<double> alpha_;
   // Per particle, in the order of `ids_` (the run loop may reorder the particles).
   std::vector<int> ids_;
