@@ -76,8 +76,9 @@ TEST(Dfsph, StillTankPressureAgainstHydrostatic) {
   // 20 x 20 particles in a 0.05 m tank, 0.5 s, steps of at most 1 ms, laminar viscosity
   // 5e-4 m^2/s to damp the lattice rearranging. The pressure is the mean over the last
   // 0.05 s (what the frames report, time_step_dfsph.hpp). The target is an RMS
-  // error of 2 %; this solver does not reach it: measured 6.7 % (max speed 0.03 m/s), bound
-  // at 10 %; the gap and its cause are in docs/solver.md.
+  // error of 2 %; this solver does not reach it: measured 6.0 % (max speed 0.046 m/s; 6.7 %
+  // with the samples mirroring the particle's stiffness), bound at 8 %; the gap and its cause
+  // are in docs/solver.md.
   OneThread threads;
   const double width = 0.05, depth = 0.05, rho0 = 1000, g = 9.81;
   Scene scene = still_tank(width, depth, 0.0025);
@@ -107,9 +108,39 @@ TEST(Dfsph, StillTankPressureAgainstHydrostatic) {
   const double max_speed = world.fluid.velocity.colwise().norm().maxCoeff();
   RecordProperty("pressure_rms_error", std::to_string(error));
   RecordProperty("max_speed", std::to_string(max_speed));
-  EXPECT_LT(error, 0.10);
+  EXPECT_LT(error, 0.08);
   EXPECT_GT(world.fluid.position.row(1).minCoeff(), 0.0);
   EXPECT_LT(world.fluid.position.row(1).maxCoeff(), 1.6 * depth);
+}
+
+TEST(Dfsph, StillTankColumnBesideASideWallStaysAtRest) {
+  // The samples' stiffness is extrapolated from the fluid around them (time_step_dfsph.cpp,
+  // weigh_samples). Mirroring the particle's own stiffness instead carried no pressure
+  // gradient along a wall: the column beside each side wall lacked 15 % of its support and
+  // slid down, 5.6 cm/s after 0.05 s here at tight tolerances (max speed 8.4 cm/s),
+  // against 0.3 mm/s and 7 mm/s with the extrapolation.
+  OneThread threads;
+  const double width = 0.05, depth = 0.05;
+  Scene scene = still_tank(width, depth, 0.0025);
+  scene.dfsph.max_density_error = 1e-5;
+  scene.dfsph.max_divergence_error = 1e-5;
+  scene.dfsph.max_iterations = 1000;
+  scene.dfsph.max_divergence_iterations = 1000;
+  World<2> world = build_world<2>(scene);
+  TimeStepDfsph<2> dfsph(world, scene.dfsph, scene.output_interval);
+  const double dt = 1e-4;
+  for (int step = 0; step < 500; ++step) ASSERT_TRUE(dfsph.step(step * dt, dt).finite);
+  double wall_column = 0;
+  int count = 0;
+  for (int i = 0; i < world.fluid.size(); ++i) {
+    const double x = world.fluid.position(0, i);
+    if (std::min(x, width - x) > world.spacing) continue;
+    wall_column += world.fluid.velocity(1, i);
+    ++count;
+  }
+  ASSERT_EQ(count, 40);
+  EXPECT_LT(std::abs(wall_column / count), 0.005);
+  EXPECT_LT(world.fluid.velocity.colwise().norm().maxCoeff(), 0.02);
 }
 
 TEST(Dfsph, EveryStepMeetsItsToleranceOrReportsTheCap) {
