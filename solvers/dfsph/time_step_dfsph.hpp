@@ -18,17 +18,20 @@
 // Both solves are Jacobi iterations on a per-particle stiffness kappa_i >= 0 that only add
 // where a particle is predicted compressed, warm-started with what the previous step's
 // iterations added (as the reference implementation does). The pressure acceleration is symmetric,
-//   a_i = - sum_j V_j (kappa_i + kappa_j) grad W_ij - sum_b V_b 2 kappa_i grad W_ib,
-// V = m / rho0, the boundary samples (Akinci et al. 2012) in WCSPH's pair form: a sample
-// mirrors the particle's own kappa (time_step_dfsph.cpp says why). kappa_i = rho0 p_i /
+//   a_i = - sum_j V_j (kappa_i + kappa_j) grad W_ij - sum_b V_b (kappa_i + kappa_b) grad W_ib,
+// V = m / rho0, kappa_b of a boundary sample (Akinci et al. 2012) extrapolated from the fluid
+// around it, kappa_b = sum_i w_ib kappa_i + G_b (Shepard weights w_ib = W_ib / sum_i W_ib and
+// the hydrostatic part G_b = sum_i w_ib g . (x_b - x_i) >= 0, applied with gravity; Adami et
+// al. 2012, Band et al. 2018; time_step_dfsph.cpp says why). kappa_i = rho0 p_i /
 // rho_i^2. DFSPH has no equation of state: the pressure it writes (frames, metrics) is
 // p_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over the report interval (the steps
 // since the last evaluate()) of both solves' kappa weighted by the step (each is a pressure
 // impulse: the mean is what balances gravity in a still tank, where one step's kappa swings
 // with the warm start); 0 where no solve acted.
-// alpha_i is the exact diagonal of that Jacobi system, samples included:
-//   1 / alpha_i = (g_f + 2 g_b) . (g_f + g_b) + sum_j |V_j grad W_ij|^2,
-//   g_f = sum_j V_j grad W_ij, g_b = sum_b V_b grad W_ib.
+// alpha_i is the diagonal of that Jacobi system, samples included (without what kappa_i does
+// to a neighbour through a sample both see):
+//   1 / alpha_i = (g_f + g_b + g_e) . (g_f + g_b) + sum_j |V_j grad W_ij|^2,
+//   g_f = sum_j V_j grad W_ij, g_b = sum_b V_b grad W_ib, g_e = sum_b w_ib V_b grad W_ib.
 
 #include <limits>
 #include <nlohmann/json.hpp>
