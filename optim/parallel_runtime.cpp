@@ -6,11 +6,38 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define IPSPH_LEAK_SANITIZER 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) && !defined(IPSPH_LEAK_SANITIZER)
+#define IPSPH_LEAK_SANITIZER 1
+#endif
+#ifdef IPSPH_LEAK_SANITIZER
+#include <sanitizer/lsan_interface.h>
+#endif
+
 namespace ipsph {
 
 namespace {
 bool started_here = false;
 bool finalized_here = false;
+
+/// Open MPI keeps (and never frees) what its start and end allocate, partly in plug-ins it
+/// unloads, so no suppression can name them: in sanitized builds (the clang test build) the
+/// leak checker ignores the allocations made while MPI starts and ends, and nothing else.
+class LeakCheckPause {
+ public:
+#ifdef IPSPH_LEAK_SANITIZER
+  LeakCheckPause() { __lsan_disable(); }
+  ~LeakCheckPause() { __lsan_enable(); }
+#else
+  LeakCheckPause() {}
+#endif
+  LeakCheckPause(const LeakCheckPause&) = delete;
+  LeakCheckPause& operator=(const LeakCheckPause&) = delete;
+};
 
 bool under_launcher() {
   return std::getenv("OMPI_COMM_WORLD_SIZE") != nullptr || std::getenv("PMI_SIZE") != nullptr;
@@ -19,6 +46,7 @@ bool under_launcher() {
 
 void ensure_parallel_runtime() {
   if (started_here && !finalized_here) return;
+  const LeakCheckPause pause;
   int running = 0;
   MPI_Initialized(&running);
   if (!running) {
@@ -39,6 +67,7 @@ void ensure_parallel_runtime() {
 void finalize_parallel_runtime() {
   if (!started_here || finalized_here) return;
   finalized_here = true;
+  const LeakCheckPause pause;
   HYPRE_Finalize();
   int finalized = 0;
   MPI_Finalized(&finalized);
