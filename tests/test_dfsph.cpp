@@ -74,22 +74,24 @@ double recomputed_mean_compression(const World<Dim>& world, double t) {
 
 TEST(Dfsph, StillTankPressureAgainstHydrostatic) {
   // 20 x 20 particles in a 0.05 m tank, 0.5 s, steps of at most 1 ms, laminar viscosity
-  // 5e-4 m^2/s to damp the lattice rearranging. The pressure is the mean over the last
-  // 0.05 s (what the frames report, time_step_dfsph.hpp). The target is an RMS
-  // error of 2 %; this solver does not reach it: measured 6.0 % (max speed 0.046 m/s; 6.7 %
-  // with the samples mirroring the particle's stiffness), bound at 8 %; the gap and its cause
-  // are in docs/solver.md.
+  // 5e-4 m^2/s to damp the lattice rearranging, both tolerances 1e-4 (at the default 1e-3 the
+  // written field is at 2.5 %). The pressure is the mean over the last 0.05 s, kernel-averaged
+  // (what the frames report, time_step_dfsph.hpp). The bound: an RMS error of 2 %
+  // against rho0 g (H - y). The per-particle value before the average is at 4-5 %: its floor
+  // rows swing +-10 % from particle to particle while the particles rest (docs/solver.md).
   OneThread threads;
   const double width = 0.05, depth = 0.05, rho0 = 1000, g = 9.81;
   Scene scene = still_tank(width, depth, 0.0025);
   scene.fluid.viscosity = 5e-4;
   scene.dfsph.max_dt = 1e-3;
+  scene.dfsph.max_density_error = 1e-4;
+  scene.dfsph.max_divergence_error = 1e-4;
   World<2> world = build_world<2>(scene);
   ASSERT_EQ(world.fluid.size(), 400);
   TimeStepDfsph<2> dfsph(world, scene.dfsph, scene.output_interval);
   const double height =
       fluid_height_from_volume(world.fluid.size(), world.fluid.rest_volume, width);
-  std::vector<double> density, pressure;
+  std::vector<double> density, pressure, particle_pressure;
   double t = 0;
   bool averaging = false;
   while (t < 0.5 - 1e-12) {
@@ -100,17 +102,27 @@ TEST(Dfsph, StillTankPressureAgainstHydrostatic) {
     const double dt = std::min(dfsph.stable_dt(), 0.5 - t);
     const DfsphStepStats stats = dfsph.step(t, dt);
     ASSERT_TRUE(stats.finite) << "t = " << t;
+    EXPECT_FALSE(stats.pressure_cap_hit) << "t = " << t;
     t += dt;
   }
-  dfsph.evaluate(density, pressure);
-  const double error =
-      hydrostatic_pressure_rms_error<2>(world.fluid.position, pressure, rho0, g, height, 0.0);
+  dfsph.evaluate(density, pressure, &particle_pressure);
+  const Points<2>& x = world.fluid.position;
+  const double error = hydrostatic_pressure_rms_error<2>(x, pressure, rho0, g, height, 0.0);
+  const double particle_error =
+      hydrostatic_pressure_rms_error<2>(x, particle_pressure, rho0, g, height, 0.0);
   const double max_speed = world.fluid.velocity.colwise().norm().maxCoeff();
   RecordProperty("pressure_rms_error", std::to_string(error));
+  RecordProperty("particle_pressure_rms_error", std::to_string(particle_error));
   RecordProperty("max_speed", std::to_string(max_speed));
-  EXPECT_LT(error, 0.08);
-  EXPECT_GT(world.fluid.position.row(1).minCoeff(), 0.0);
-  EXPECT_LT(world.fluid.position.row(1).maxCoeff(), 1.6 * depth);
+  EXPECT_LT(error, 0.02);
+  // The average smooths: it does not shift the column's load. Both fields carry the weight of
+  // the water above the floor rows to within 2 %.
+  double sum = 0, particle_sum = 0;
+  for (size_t i = 0; i < pressure.size(); ++i) sum += pressure[i], particle_sum += particle_pressure[i];
+  EXPECT_NEAR(sum / particle_sum, 1.0, 0.02);
+  EXPECT_LT(max_speed, 0.02);
+  EXPECT_GT(x.row(1).minCoeff(), 0.0);
+  EXPECT_LT(x.row(1).maxCoeff(), 1.6 * depth);
 }
 
 TEST(Dfsph, StillTankColumnBesideASideWallStaysAtRest) {

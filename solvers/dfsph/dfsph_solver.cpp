@@ -115,8 +115,8 @@ class DfsphSolver : public Solver<Dim> {
         {"substeps", y.substeps},
         {"wall_contacts", y.wall_contacts},
         {"pressure_field",
-         "p = rho^2 kappa / rho0, kappa the mean over the steps since the previous frame of "
-         "the stiffness of both solves"}};
+         "the kernel (Shepard) average over the fluid neighbours of rho^2 kappa / rho0, kappa "
+         "the mean over the steps since the previous frame of the stiffness of both solves"}};
   }
 
  private:

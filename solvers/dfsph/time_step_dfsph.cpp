@@ -525,7 +525,8 @@ void TimeStepDfsph<Dim>::move_and_check(double t, double dt, DfsphStepStats& sta
 }
 
 template <int Dim>
-void TimeStepDfsph<Dim>::evaluate(std::vector<double>& density, std::vector<double>& pressure) {
+void TimeStepDfsph<Dim>::evaluate(std::vector<double>& density, std::vector<double>& pressure,
+                                  std::vector<double>* particle_pressure) {
   follow_reordering();
   const Points<Dim>& x = world_.fluid.position;
   if (!(prepared_ && prepared_position_.cols() == x.cols() && prepared_position_ == x)) {
@@ -536,12 +537,32 @@ void TimeStepDfsph<Dim>::evaluate(std::vector<double>& density, std::vector<doub
   }
   density = density_;
   // The mean stiffness since the last call (both solves: each applies a pressure impulse).
-  pressure.resize(density.size());
-  const double span = impulse_time_ > 0 ? impulse_time_ : 1.0;
-  for (size_t i = 0; i < density.size(); ++i)
-    pressure[i] = density[i] * density[i] * (impulse_[i] / span) / world_.rest_density;
+  const int n = static_cast<int>(density.size());
+  const double span = impulse_time_ > 0 ? impulse_time_ : 1.0, rho0 = world_.rest_density;
+  std::vector<double> own(n);
+  for (int i = 0; i < n; ++i) own[i] = density[i] * density[i] * (impulse_[i] / span) / rho0;
   std::fill(impulse_.begin(), impulse_.end(), 0.0);
   impulse_time_ = 0;
+  // Written: the kernel average of that per-particle value over the fluid around it. The
+  // per-particle stiffness carries modes the pressure force does not see (a still tank's
+  // particles rest while its floor rows swing +-10 % from particle to particle around
+  // rho0 g (H - y)); the average removes them (docs/solver.md). Wall samples with their
+  // extrapolated stiffness left out: measured slightly worse (1.9 % against 1.8 %).
+  const NeighborList& fluid = now_->fluid();
+  const double self = world_.kernel.value(Vec<Dim>::Zero());
+  pressure.resize(n);
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    double weighted = self * own[i], weight = self;
+    for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k) {
+      const int j = fluid.index[k];
+      const double w = world_.kernel.value(x.col(i) - x.col(j));
+      weighted += w * own[j];
+      weight += w;
+    }
+    pressure[i] = weighted / weight;
+  }
+  if (particle_pressure) *particle_pressure = std::move(own);
 }
 
 namespace {

@@ -23,11 +23,12 @@
 // around it, kappa_b = sum_i w_ib kappa_i + G_b (Shepard weights w_ib = W_ib / sum_i W_ib and
 // the hydrostatic part G_b = sum_i w_ib g . (x_b - x_i) >= 0, applied with gravity; Adami et
 // al. 2012, Band et al. 2018; time_step_dfsph.cpp says why). kappa_i = rho0 p_i /
-// rho_i^2. DFSPH has no equation of state: the pressure it writes (frames, metrics) is
-// p_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over the report interval (the steps
+// rho_i^2. DFSPH has no equation of state: the pressure it writes (frames, metrics) is the
+// kernel average (Shepard: sum_j W_ij q_j / sum_j W_ij over the fluid around i, i included) of
+// q_i = rho_i^2 kappa_bar_i / rho0, kappa_bar the mean over the report interval (the steps
 // since the last evaluate()) of both solves' kappa weighted by the step (each is a pressure
 // impulse: the mean is what balances gravity in a still tank, where one step's kappa swings
-// with the warm start); 0 where no solve acted.
+// with the warm start); q is 0 where no solve acted.
 // alpha_i is the diagonal of that Jacobi system, samples included (without what kappa_i does
 // to a neighbour through a sample both see):
 //   1 / alpha_i = (g_f + g_b + g_e) . (g_f + g_b) + sum_j |V_j grad W_ij|^2,
@@ -72,8 +73,11 @@ class TimeStepDfsph {
   /// tolerance.
   DfsphStepStats step(double t, double dt);
 
-  /// Density of the current state and the mean pressure since the previous call (see above).
-  void evaluate(std::vector<double>& density, std::vector<double>& pressure);
+  /// Density of the current state and the mean pressure since the previous call, kernel-
+  /// averaged over the fluid around each particle (see above); particle_pressure, if given,
+  /// receives the per-particle value before the average.
+  void evaluate(std::vector<double>& density, std::vector<double>& pressure,
+                std::vector<double>* particle_pressure = nullptr);
 
   double sound_speed() const { return sound_speed_; }
 
