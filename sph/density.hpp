@@ -32,6 +32,27 @@ void compute_density(const Kernel<Dim>& kernel, const Points<Dim>& x, double mas
   }
 }
 
+/// Shepard (kernel-weighted) average of a per-particle field over the fluid around each
+/// particle, the particle included: out_i = sum_j W_ij q_j / sum_j W_ij.
+template <int Dim>
+void kernel_average(const Kernel<Dim>& kernel, const Points<Dim>& x,
+                    const NeighborList& fluid_neighbors, const std::vector<double>& q,
+                    std::vector<double>& out) {
+  const int n = static_cast<int>(x.cols());
+  out.resize(n);
+  const double self = kernel.radial(0.0).value;
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    double weighted = self * q[i], weight = self;
+    fluid_neighbors.for_each(i, [&](int j) {
+      const double w = kernel.value(x.col(i) - x.col(j));
+      weighted += w * q[j];
+      weight += w;
+    });
+    out[i] = weighted / weight;
+  }
+}
+
 /// Compression rho / rho0 - 1 clamped at 0 (max and mean over the particles).
 inline void density_error(const std::vector<double>& density, double rest_density, double& max,
                           double& mean) {

@@ -248,5 +248,31 @@ TEST(Density, CompressionError) {
   EXPECT_EQ(mean, 0.0);
 }
 
+
+TEST(Density, KernelAverageKeepsConstantsAndInteriorLinearFields) {
+  // Shepard's average reproduces a constant everywhere, and a linear field where the
+  // neighbourhood is symmetric (interior lattice particles); at the free edge it is biased
+  // toward the interior, by less than the kernel's reach times the slope.
+  const double s = 0.01;
+  const Kernel<2> kernel(KernelType::cubic_spline, 2 * s);
+  const Vec<2> lo = Vec<2>::Constant(0.3), hi = lo + Vec<2>::Constant(12 * s);
+  const Points<2> x = to_points<2>(sample_box<2>(lo, hi, s));
+  CellGrid<2> grid;
+  grid.build(x, kernel.support_radius());
+  const NeighborList fluid = grid.query(x, true);
+  std::vector<double> constant(x.cols(), 3.5), linear(x.cols()), out;
+  for (int i = 0; i < x.cols(); ++i) linear[i] = 2.0 + 40.0 * x(1, i);
+  kernel_average<2>(kernel, x, fluid, constant, out);
+  for (double v : out) EXPECT_NEAR(v, 3.5, 1e-12);
+  kernel_average<2>(kernel, x, fluid, linear, out);
+  for (int i = 0; i < x.cols(); ++i) {
+    const double to_face = std::min((x.col(i) - lo).minCoeff(), (hi - x.col(i)).minCoeff());
+    if (to_face >= kernel.support_radius())
+      EXPECT_NEAR(out[i], linear[i], 1e-12) << "particle at " << x.col(i).transpose();
+    else
+      EXPECT_LT(std::abs(out[i] - linear[i]), 40.0 * kernel.support_radius());
+  }
+}
+
 }  // namespace
 }  // namespace ipsph

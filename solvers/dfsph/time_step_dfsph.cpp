@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "solvers/sph_step/explicit_terms.hpp"
+#include "sph/density.hpp"
 
 namespace ipsph {
 
@@ -548,20 +549,7 @@ void TimeStepDfsph<Dim>::evaluate(std::vector<double>& density, std::vector<doub
   // particles rest while its floor rows swing +-10 % from particle to particle around
   // rho0 g (H - y)); the average removes them (docs/solver.md). Wall samples with their
   // extrapolated stiffness left out: measured slightly worse (1.9 % against 1.8 %).
-  const NeighborList& fluid = now_->fluid();
-  const double self = world_.kernel.value(Vec<Dim>::Zero());
-  pressure.resize(n);
-#pragma omp parallel for schedule(static)
-  for (int i = 0; i < n; ++i) {
-    double weighted = self * own[i], weight = self;
-    for (int k = fluid.offset[i]; k < fluid.offset[i + 1]; ++k) {
-      const int j = fluid.index[k];
-      const double w = world_.kernel.value(x.col(i) - x.col(j));
-      weighted += w * own[j];
-      weight += w;
-    }
-    pressure[i] = weighted / weight;
-  }
+  kernel_average(world_.kernel, x, now_->fluid(), own, pressure);
   if (particle_pressure) *particle_pressure = std::move(own);
 }
 
