@@ -10,6 +10,7 @@
 #include <type_traits>
 
 #include "common/structured_hessian.hpp"
+#include "scenes/scene.hpp"
 #include "sph/sampling.hpp"
 #include "sph/world.hpp"
 
@@ -36,6 +37,27 @@ World<Dim> tank_world(double spacing, int cells, double bulk_modulus,
   world.boundary.volume.assign(samples.size(), world.fluid.rest_volume);
   world.boundary.collider.assign(samples.size(), 0);
   return world;
+}
+
+/// A 2D scene without a file: a box tank `width` wide and `tank_height` high, water at rest up
+/// to `depth` (solver sections at their defaults).
+inline Scene still_tank_scene(const std::string& name, double width, double depth,
+                              double tank_height, double spacing) {
+  Scene scene;
+  scene.file = name;
+  scene.dimension = 2;
+  scene.particle_spacing = spacing;
+  scene.gravity = {0.0, -9.81};
+  FluidBlock block;
+  block.min = {0.0, 0.0};
+  block.max = {width, depth};
+  scene.blocks.push_back(block);
+  ColliderSpec tank;
+  tank.type = "box";
+  tank.min = {0.0, 0.0};
+  tank.max = {width, tank_height};
+  scene.colliders.push_back(tank);
+  return scene;
 }
 
 /// Views between Dim by N positions and the flat vector the minimizer works on.

@@ -17,12 +17,14 @@
 #include "solvers/dfsph/time_step_dfsph.hpp"
 #include "sph/density.hpp"
 #include "sph/neighbor_search.hpp"
+#include "tank_world.hpp"
 #include "test_support.hpp"
 
 namespace ipsph {
 namespace {
 
 using testing_support::read_text;
+using testing_support::still_tank_scene;
 using testing_support::TempFolder;
 
 class OneThread {
@@ -36,21 +38,8 @@ class OneThread {
 
 /// A 2D tank `width` wide with water up to `depth`, at rest (the layout of test_wcsph's tank).
 Scene still_tank(double width, double depth, double spacing) {
-  Scene scene;
-  scene.file = "test_dfsph tank";
-  scene.dimension = 2;
-  scene.particle_spacing = spacing;
-  scene.gravity = {0.0, -9.81};
+  Scene scene = still_tank_scene("test_dfsph tank", width, depth, 1.6 * depth, spacing);
   scene.output_interval = 0.01;
-  FluidBlock block;
-  block.min = {0.0, 0.0};
-  block.max = {width, depth};
-  scene.blocks.push_back(block);
-  ColliderSpec tank;
-  tank.type = "box";
-  tank.min = {0.0, 0.0};
-  tank.max = {width, 1.6 * depth};
-  scene.colliders.push_back(tank);
   return scene;
 }
 

@@ -22,11 +22,13 @@
 #include "app/run.hpp"
 #include "scenes/build_world.hpp"
 #include "solvers/wcsph/time_step_wcsph.hpp"
+#include "tank_world.hpp"
 
 namespace ipsph {
 namespace {
 
 namespace fs = std::filesystem;
+using testing_support::still_tank_scene;
 
 /// Sets the OpenMP thread count for a scope and restores it after.
 class ThreadCount {
@@ -68,21 +70,8 @@ std::string read_file(const fs::path& path) {
 /// A 2D tank `width` wide and `tank_height` high with water up to `depth`, at rest.
 Scene tank_scene(double width, double depth, double tank_height, double spacing,
                  double bulk_modulus, double artificial_viscosity) {
-  Scene scene;
-  scene.file = "test_wcsph tank";
-  scene.dimension = 2;
-  scene.particle_spacing = spacing;
-  scene.gravity = {0.0, -9.81};
+  Scene scene = still_tank_scene("test_wcsph tank", width, depth, tank_height, spacing);
   scene.fluid.bulk_modulus = bulk_modulus;
-  FluidBlock block;
-  block.min = {0.0, 0.0};
-  block.max = {width, depth};
-  scene.blocks.push_back(block);
-  ColliderSpec tank;
-  tank.type = "box";
-  tank.min = {0.0, 0.0};
-  tank.max = {width, tank_height};
-  scene.colliders.push_back(tank);
   scene.wcsph.artificial_viscosity = artificial_viscosity;
   return scene;
 }
