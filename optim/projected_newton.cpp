@@ -40,32 +40,49 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
   return trial_energy;
 }
 
+Eigen::VectorXd ProjectedNewton::direction(Problem& problem, const Eigen::VectorXd& x, NewtonReport& report) {
+  const auto start = Clock::now();
+  problem.gradient(x, gradient_);
+  problem.hessian(x, hessian_);
+  report.hessian_s += seconds_since(start);
+  Eigen::VectorXd p = linear_->solve(hessian_, -gradient_, &report.multipliers, report.linear);
+  ++report.iterations;
+  report.final_step_norm = p.lpNorm<Eigen::Infinity>();
+  if (!p.allFinite()) throw std::runtime_error("Newton: non-finite search direction");
+  return p;
+}
+
+StopTest ProjectedNewton::judge(Problem& problem, const Eigen::VectorXd& x, const Eigen::VectorXd& p) const {
+  StopTest test;
+  test.step_norm = p.lpNorm<Eigen::Infinity>();
+  test.small = test.step_norm < settings_.step_tolerance;
+  test.accepted = test.small && problem.accept_stop(x, p);
+  return test;
+}
+
+StopTest ProjectedNewton::stop_test(Problem& problem, const Eigen::VectorXd& x, NewtonReport& report) {
+  if (!std::isfinite(problem.value(x))) throw std::invalid_argument("Newton: the tested point is infeasible");
+  return judge(problem, x, direction(problem, x, report));
+}
+
 NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
   NewtonReport report;
   double energy = problem.value(x);
   if (!std::isfinite(energy)) throw std::invalid_argument("Newton: the start point is infeasible");
   if (settings_.record_energies) report.energies.push_back(energy);
-  Eigen::VectorXd gradient;
-  StructuredHessian hessian;
   while (true) {
     if (report.iterations >= settings_.max_iterations) {
       report.hit_cap = true;
       break;
     }
-    auto start = Clock::now();
-    problem.gradient(x, gradient);
-    problem.hessian(x, hessian);
-    report.hessian_s += seconds_since(start);
-    const Eigen::VectorXd p = linear_->solve(hessian, -gradient, &report.multipliers, report.linear);
-    ++report.iterations;
-    report.final_step_norm = p.lpNorm<Eigen::Infinity>();
-    if (!p.allFinite()) throw std::runtime_error("Newton: non-finite search direction");
+    const Eigen::VectorXd p = direction(problem, x, report);
+    const StopTest test = judge(problem, x, p);
     NewtonIteration it;
     it.iteration = report.iterations;
     it.energy_before = energy;
-    it.step_norm = report.final_step_norm;
-    it.small = report.final_step_norm < settings_.step_tolerance;
-    it.stop_accepted = it.small && problem.accept_stop(x, p);
+    it.step_norm = test.step_norm;
+    it.small = test.small;
+    it.stop_accepted = test.accepted;
     energy = line_search(problem, p, energy, x, it, report);
     it.energy_after = energy;
     if (settings_.on_iteration) settings_.on_iteration(it);

@@ -52,6 +52,14 @@ struct NewtonReport {
   LinearSolveTimings linear;
 };
 
+/// Newton's stop test at a point, evaluated without moving from it: one Newton direction p
+/// (one Hessian, one linear solve). It is how a step solved by another minimizer is judged.
+struct StopTest {
+  double step_norm = 0;   // |p|_inf
+  bool small = false;     // |p|_inf < step_tolerance
+  bool accepted = false;  // ... and the problem accepted the stop
+};
+
 class ProjectedNewton {
  public:
   ProjectedNewton(const NewtonSettings& settings, std::unique_ptr<NewtonStepSolver> linear)
@@ -63,7 +71,15 @@ class ProjectedNewton {
   /// Minimizes from a feasible x (E(x) finite); x is overwritten with the result.
   NewtonReport minimize(Problem& problem, Eigen::VectorXd& x);
 
+  /// The test minimize() stops on, at x (finite E), with its work added to `report`.
+  StopTest stop_test(Problem& problem, const Eigen::VectorXd& x, NewtonReport& report);
+
  private:
+  /// The Newton direction at x: -H^-1 g, counted as one iteration of `report`.
+  Eigen::VectorXd direction(Problem& problem, const Eigen::VectorXd& x, NewtonReport& report);
+  /// Whether p is small enough to stop on at x (the problem's own condition included).
+  StopTest judge(Problem& problem, const Eigen::VectorXd& x, const Eigen::VectorXd& p) const;
+
   /// Backtracks from min(1, feasible_alpha) until E decreases; on success moves x and returns
   /// the new E (it.alpha > 0), else leaves x and returns `energy` (it.alpha == 0).
   double line_search(Problem& problem, const Eigen::VectorXd& p, double energy, Eigen::VectorXd& x,
@@ -71,6 +87,8 @@ class ProjectedNewton {
 
   NewtonSettings settings_;
   std::unique_ptr<NewtonStepSolver> linear_;
+  Eigen::VectorXd gradient_;
+  StructuredHessian hessian_;
 };
 
 }  // namespace ipsph
