@@ -273,18 +273,32 @@ class IpSolver : public Solver<Dim> {
     const double dt = potential_.dt();
     newton_.settings().step_tolerance = velocity_bound(dt) * dt;
     if (settings_.minimizer != IpMinimizer::lbfgs) return newton_.minimize(problem_, x);
-    // The comparison minimizer: same E and grad E, no Hessian (docs/design.md §2).
+    return minimize_lbfgs_step(x, t, r);
+  }
+
+  /// The comparison minimizer: same E and grad E, no Hessian in its iterations (docs/design.md
+  /// §2), judged by Newton's own stop test at its result: a step that fails it counts as a cap
+  /// hit, as a Newton step at its iteration cap does.
+  NewtonReport minimize_lbfgs_step(Eigen::VectorXd& x, double t, StepResult& r) {
+    NewtonReport report, test_work;
     LbfgsSettings lbfgs;
     lbfgs.step_tolerance = newton_.settings().step_tolerance;
+    StopTest last;
+    lbfgs.accept = [&](const Eigen::VectorXd& y) {
+      last = newton_.stop_test(problem_, y, test_work);
+      return last.accepted;
+    };
     const LbfgsReport l = minimize_lbfgs(problem_, x, lbfgs);
-    NewtonReport report;
     report.iterations = l.evaluations;
     report.converged = l.converged;
+    report.hit_cap = !l.converged;
+    report.final_step_norm = last.step_norm;
     report.final_energy = l.final_energy;
-    if (!l.converged) {
+    report.hessian_s = test_work.hessian_s;
+    report.linear = test_work.linear;
+    if (!l.error.empty()) {
       r.failed = true;
-      r.message = "L-BFGS (NLopt) stopped with '" + l.result + "' at t = " + std::to_string(t) +
-                  (l.error.empty() ? "" : ": " + l.error);
+      r.message = "L-BFGS (NLopt) stopped with '" + l.result + "' at t = " + std::to_string(t) + ": " + l.error;
     }
     return report;
   }
