@@ -38,9 +38,9 @@ struct Scaling {
 };
 
 struct Context {
-  Problem* problem;
-  nlopt_opt opt;
-  const Scaling* scaling;
+  Problem* problem = nullptr;
+  nlopt_opt opt = nullptr;
+  const Scaling* scaling = nullptr;
   Eigen::VectorXd x, gradient;
   Eigen::VectorXd best_x;  // the lowest feasible point evaluated
   double best_energy = std::numeric_limits<double>::infinity();
@@ -129,7 +129,8 @@ Eigen::VectorXd hessian_diagonal(const StructuredHessian& h) {
 }
 
 /// The scaling at the start point x (E(x) finite), with max|grad E| there.
-Scaling scaling_at(Problem& problem, const Eigen::VectorXd& x, bool precondition, double& gradient_norm) {
+Scaling scaling_at(Problem& problem, const Eigen::VectorXd& x, bool precondition,
+                   double& gradient_norm) {
   Scaling s;
   s.origin = x;
   s.energy_origin = problem.value(x);
@@ -139,7 +140,8 @@ Scaling scaling_at(Problem& problem, const Eigen::VectorXd& x, bool precondition
     problem.hessian(x, h);
     const Eigen::VectorXd diagonal = hessian_diagonal(h);
     const double floor = 1e-12 * std::max(diagonal.maxCoeff(), 0.0);
-    for (Eigen::Index i = 0; i < x.size(); ++i) root_diagonal[i] = std::sqrt(std::max(diagonal[i], floor));
+    for (Eigen::Index i = 0; i < x.size(); ++i)
+      root_diagonal[i] = std::sqrt(std::max(diagonal[i], floor));
     if (!(root_diagonal.minCoeff() > 0) || !root_diagonal.allFinite()) root_diagonal.setOnes();
   }
   Eigen::VectorXd g;
@@ -154,7 +156,8 @@ Scaling scaling_at(Problem& problem, const Eigen::VectorXd& x, bool precondition
 
 /// One NLopt run of at most `evaluations` from the scaling's origin; the best point lands in
 /// c.best_x.
-nlopt_result run_round(Context& c, const Scaling& s, const LbfgsSettings& settings, int evaluations) {
+nlopt_result run_round(Context& c, const Scaling& s, const LbfgsSettings& settings,
+                       int evaluations) {
   const unsigned n = static_cast<unsigned>(s.origin.size());
   const NloptHandle opt(NLOPT_LD_LBFGS, n);
   c.opt = opt.get();
@@ -174,24 +177,33 @@ nlopt_result run_round(Context& c, const Scaling& s, const LbfgsSettings& settin
 
 LbfgsReport minimize_lbfgs(Problem& problem, Eigen::VectorXd& x, const LbfgsSettings& settings) {
   LbfgsReport report;
-  Context c{&problem, nullptr, nullptr, x, Eigen::VectorXd(), x, problem.value(x), 0, std::string()};
-  if (!std::isfinite(c.best_energy)) throw std::invalid_argument("L-BFGS: the start point is infeasible");
+  Context c;
+  c.problem = &problem;
+  c.best_x = x;
+  c.best_energy = problem.value(x);
+  if (!std::isfinite(c.best_energy))
+    throw std::invalid_argument("L-BFGS: the start point is infeasible");
   const bool rounds = static_cast<bool>(settings.accept);
-  const int round_size = rounds && settings.round_evaluations > 0 ? settings.round_evaluations : settings.max_evaluations;
+  const int round_size = rounds && settings.round_evaluations > 0 ? settings.round_evaluations
+                                                                  : settings.max_evaluations;
   nlopt_result result = NLOPT_SUCCESS;
   bool accepted = false;
   while (c.evaluations < settings.max_evaluations && c.error.empty()) {
     const double energy_before = c.best_energy;
     double gradient_norm = 0;
     Scaling s;
-    if (!guarded(c, [&] { s = scaling_at(problem, c.best_x, settings.precondition, gradient_norm); })) break;
+    if (!guarded(c,
+                 [&] { s = scaling_at(problem, c.best_x, settings.precondition, gradient_norm); }))
+      break;
     if (report.rounds == 0) report.start_gradient = gradient_norm;
     c.scaling = &s;
-    result = run_round(c, s, settings, std::min(round_size, settings.max_evaluations - c.evaluations));
+    result =
+        run_round(c, s, settings, std::min(round_size, settings.max_evaluations - c.evaluations));
     ++report.rounds;
     if (!c.error.empty()) break;
-    accepted = rounds ? settings.accept(c.best_x) : (result > 0 || result == NLOPT_ROUNDOFF_LIMITED);
-    // Done when the test holds, without a test after one round, or when a round found nothing lower.
+    accepted =
+        rounds ? settings.accept(c.best_x) : (result > 0 || result == NLOPT_ROUNDOFF_LIMITED);
+    // Done when the test holds, after one round without a test, or after a round without decrease.
     if (accepted || !rounds || !(c.best_energy < energy_before)) break;
   }
   x = c.best_x;

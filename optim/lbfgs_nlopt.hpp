@@ -7,9 +7,10 @@
 // caught there, NLopt is stopped (nlopt_force_stop) and the report carries the message.
 //
 // NLopt's own stops (|dx| < xtol_abs, and Luksan's fixed max|g| <= 1e-8) know nothing of the
-// problem's scale: at water stiffness they fire at the start point (docs/solver.md, "L-BFGS").
-// So NLopt runs in rounds on a scaled problem, and the caller's stop test (`accept`, the one
-// projected Newton stops on) decides between rounds whether the minimum is reached.
+// problem's scale: at water stiffness they fire at the start point (docs/solver.md, "The L-BFGS
+// comparison minimizer"). So NLopt runs in rounds on a scaled problem, and the caller's stop test
+// (`accept`, the one projected Newton stops on) decides between rounds whether the minimum is
+// reached.
 
 #include <functional>
 #include <string>
@@ -22,11 +23,14 @@ struct LbfgsSettings {
   double step_tolerance = 1e-6;  // xtol_abs of NLopt, in the units of x (see `accept`)
   int max_evaluations = 10000;   // over all rounds
   int memory = 10;               // stored correction pairs
-  /// Variables scaled by the square root of the Hessian's diagonal at the start (Jacobi):
-  /// every coordinate gets unit curvature, so a stiff particle's curvature does not set the
-  /// step of a free one.
-  bool precondition = true;
-  int round_evaluations = 200;  // evaluations of one NLopt round (used with `accept` only)
+  /// Variables scaled by the square root of the Hessian's diagonal at each round's start
+  /// (Jacobi). Off by default: on the real-water dam break it took 3 times the evaluations
+  /// per step for a worse result (docs/solver.md, "The L-BFGS comparison minimizer"): the stiffness
+  /// is that of the compressive modes, which a diagonal does not separate from the soft ones.
+  bool precondition = false;
+  /// Evaluations of one NLopt round (with `accept` only). A round restarts L-BFGS without its
+  /// memory; 100, 200 and 400 were measured (docs/solver.md, "The L-BFGS comparison minimizer").
+  int round_evaluations = 400;
   /// The caller's stop test at an iterate (empty: NLopt's own stop is final, one round). With
   /// it, NLopt's xtol is a fraction of step_tolerance and a step converges only if it holds.
   /// What it throws propagates to the caller.

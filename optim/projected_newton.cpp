@@ -40,7 +40,8 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
   return trial_energy;
 }
 
-Eigen::VectorXd ProjectedNewton::direction(Problem& problem, const Eigen::VectorXd& x, NewtonReport& report) {
+Eigen::VectorXd ProjectedNewton::direction(Problem& problem, const Eigen::VectorXd& x,
+                                           NewtonReport& report) {
   const auto start = Clock::now();
   problem.gradient(x, gradient_);
   problem.hessian(x, hessian_);
@@ -52,7 +53,8 @@ Eigen::VectorXd ProjectedNewton::direction(Problem& problem, const Eigen::Vector
   return p;
 }
 
-StopTest ProjectedNewton::judge(Problem& problem, const Eigen::VectorXd& x, const Eigen::VectorXd& p) const {
+StopTest ProjectedNewton::judge(Problem& problem, const Eigen::VectorXd& x,
+                                const Eigen::VectorXd& p) const {
   StopTest test;
   test.step_norm = p.lpNorm<Eigen::Infinity>();
   test.small = test.step_norm < settings_.step_tolerance;
@@ -60,8 +62,10 @@ StopTest ProjectedNewton::judge(Problem& problem, const Eigen::VectorXd& x, cons
   return test;
 }
 
-StopTest ProjectedNewton::stop_test(Problem& problem, const Eigen::VectorXd& x, NewtonReport& report) {
-  if (!std::isfinite(problem.value(x))) throw std::invalid_argument("Newton: the tested point is infeasible");
+StopTest ProjectedNewton::stop_test(Problem& problem, const Eigen::VectorXd& x,
+                                    NewtonReport& report) {
+  if (!std::isfinite(problem.value(x)))
+    throw std::invalid_argument("Newton: the tested point is infeasible");
   return judge(problem, x, direction(problem, x, report));
 }
 

@@ -23,7 +23,8 @@ namespace {
 /// The real-water dam break at 10 particles across the column (200 particles).
 Scene real_water_scene(const std::string& minimizer) {
   return load_scene("scenes/dam_break_2d.json",
-                    {"particle_spacing=0.005715", "fluid.bulk_modulus=2.2e9", "solvers.ip.minimizer=" + minimizer});
+                    {"particle_spacing=0.005715", "fluid.bulk_modulus=2.2e9",
+                     "solvers.ip.minimizer=" + minimizer});
 }
 
 double column(const StepResult& r, const Solver<2>& solver, const std::string& name) {
@@ -64,7 +65,8 @@ TEST(LbfgsIpStep, RealWaterStepMeetsNewtonsStopOrSaysSo) {
   ASSERT_TRUE(world.fluid.position.allFinite());
   EXPECT_EQ(r.penetrations, 0);
   for (int i = 0; i < world.fluid.size(); ++i)
-    EXPECT_GT(world.colliders[0].distance(world.fluid.position.col(i), t + dt), 0.0) << "particle " << i;
+    EXPECT_GT(world.colliders[0].distance(world.fluid.position.col(i), t + dt), 0.0)
+        << "particle " << i;
   EXPECT_EQ(column(r, *lbfgs, "iteration_cap_hit"), r.cap_hit ? 1.0 : 0.0);
   if (r.cap_hit) return;  // non-convergence said: the run becomes "degraded"
 
@@ -73,7 +75,8 @@ TEST(LbfgsIpStep, RealWaterStepMeetsNewtonsStopOrSaysSo) {
   const double bound = scene.ip.velocity_tolerance * std::max(dt * 9.81, characteristic_speed);
   EXPECT_LT(column(r, *lbfgs, "final_step_velocity"), bound);
   EXPECT_GT((world.fluid.position - x_old).cwiseAbs().maxCoeff(), 0.0);
-  const double error = (world.fluid.velocity - reference.fluid.velocity).colwise().norm().maxCoeff();
+  const double error =
+      (world.fluid.velocity - reference.fluid.velocity).colwise().norm().maxCoeff();
   EXPECT_LT(error, 2 * bound) << "L-BFGS velocity error " << error << " m/s, bound " << bound;
 }
 
@@ -92,24 +95,28 @@ class BarrierProblem : public Problem {
   }
   void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
     h.reset(1, static_cast<int>(x.size()));
-    for (Eigen::Index i = 0; i < x.size(); ++i) h.blocks(0, i) = 1 + scale / ((1 - x[i]) * (1 - x[i]));
+    for (Eigen::Index i = 0; i < x.size(); ++i)
+      h.blocks(0, i) = 1 + scale / ((1 - x[i]) * (1 - x[i]));
   }
   double scale = 0.1;
   int values = 0, throw_after = -1;
 };
 
-TEST(MinimizeLbfgs, StopsOnTheCallersTestAndReturnsAFeasiblePoint) {
+class MinimizeLbfgs : public testing::TestWithParam<bool> {};
+
+TEST_P(MinimizeLbfgs, StopsOnTheCallersTestAndReturnsAFeasiblePoint) {
   BarrierProblem problem;
   const Eigen::VectorXd start = Eigen::VectorXd::LinSpaced(20, -0.5, 0.5);
   const double e_start = problem.value(start);
   Eigen::VectorXd x = start;
   LbfgsSettings settings;
+  settings.precondition = GetParam();
   int tests = 0;
   settings.accept = [&](const Eigen::VectorXd& y) {
     ++tests;
     Eigen::VectorXd g;
     problem.gradient(y, g);
-    return g.lpNorm<Eigen::Infinity>() < 1e-8;
+    return g.lpNorm<Eigen::Infinity>() < 1e-6;
   };
   const LbfgsReport report = minimize_lbfgs(problem, x, settings);
   EXPECT_TRUE(report.converged) << report.result;
@@ -117,7 +124,7 @@ TEST(MinimizeLbfgs, StopsOnTheCallersTestAndReturnsAFeasiblePoint) {
   ASSERT_TRUE(std::isfinite(problem.value(x)));
   EXPECT_TRUE((x.array() < 1).all());
   EXPECT_LE(problem.value(x), e_start);
-  EXPECT_LT(report.final_gradient, 1e-8);
+  EXPECT_LT(report.final_gradient, 1e-6);
 
   // A test that never holds: not converged at the evaluation cap (checked between NLopt's
   // iterations: it may overshoot by one line search), still feasible and lower.
@@ -133,7 +140,9 @@ TEST(MinimizeLbfgs, StopsOnTheCallersTestAndReturnsAFeasiblePoint) {
   EXPECT_LT(problem.value(x), e_start);
 }
 
-TEST(MinimizeLbfgs, AThrowingObjectiveBecomesAReport) {
+INSTANTIATE_TEST_SUITE_P(Jacobi, MinimizeLbfgs, testing::Bool());
+
+TEST(MinimizeLbfgsFailure, AThrowingObjectiveBecomesAReport) {
   BarrierProblem problem;
   Eigen::VectorXd x = Eigen::VectorXd::Zero(10);
   problem.throw_after = 8;

@@ -298,7 +298,8 @@ class IpSolver : public Solver<Dim> {
     report.linear = test_work.linear;
     if (!l.error.empty()) {
       r.failed = true;
-      r.message = "L-BFGS (NLopt) stopped with '" + l.result + "' at t = " + std::to_string(t) + ": " + l.error;
+      r.message = "L-BFGS (NLopt) stopped with '" + l.result + "' at t = " + std::to_string(t) +
+                  ": " + l.error;
     }
     return report;
   }
