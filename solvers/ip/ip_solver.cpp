@@ -338,8 +338,10 @@ class IpSolver : public Solver<Dim> {
       r.message = "non-finite particle state";
     } else if (report.hit_cap && settings_.on_max_iterations == OnIterationCap::fail) {
       r.failed = true;
-      r.message = "Newton hit the iteration cap (" + std::to_string(settings_.max_iterations) +
-                  ") at t = " + std::to_string(t);
+      r.message = (settings_.minimizer == IpMinimizer::lbfgs
+                       ? std::string("L-BFGS did not meet Newton's stop test")
+                       : "Newton hit the iteration cap (" + std::to_string(settings_.max_iterations) + ")") +
+                  " at t = " + std::to_string(t);
     }
   }
 
