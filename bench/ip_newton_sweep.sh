@@ -20,9 +20,12 @@ for bulk in ${IPSPH_SWEEP_BULK:-nonlinear linearized hybrid}; do
  for model in ${IPSPH_SWEEP_MODELS:-gauss_newton lumped projected}; do
   for dt in ${IPSPH_SWEEP_DTS:-0.001 0.002 0.005 0.010 0.020}; do
     run="$out/${bulk}_${model}_${dt}"
+    # The run loop cuts a step at the next output time: a step above the scene's 10 ms output
+    # interval needs the interval raised, or the 20 ms row is the 10 ms run again.
+    interval=$(awk -v h="$dt" 'BEGIN { print (h > 0.01 ? h : 0.01) }')
     rm -rf "$run"
     ./build/ipsph run scenes/dam_break_2d.json --solver ip --dt "$dt" --threads "$threads" --quiet --no-frames \
-      --set fluid.bulk_modulus=2.2e9 --set solvers.ip.hessian="$model" --set solvers.ip.bulk_model="$bulk" \
+      --set fluid.bulk_modulus=2.2e9 --set output_interval="$interval" --set solvers.ip.hessian="$model" --set solvers.ip.bulk_model="$bulk" \
       --out "$run" 2> "$out/${bulk}_${model}_${dt}.log" || true
     /usr/bin/python3 - "$run" "$model" "$dt" "$bulk" "$out/${bulk}_${model}_${dt}.log" >> "$table" <<'PY'
 import csv, json, os, sys
