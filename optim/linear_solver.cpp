@@ -98,6 +98,14 @@ double SparseCholesky::analyse() {
   c.method[0].ordering = CHOLMOD_NATURAL;  // permuted_ is already in the fill-reducing order
   c.postorder = 1;
   llt_.analyzePattern(permuted_);
+  // A failed analysis leaves no factor: factorizing then dereferences null (a 3D full-KKT
+  // system of 10^5 particles overflowed CHOLMOD's 32-bit sizes: "problem too large").
+  if (llt_.info() != Eigen::Success || c.status < CHOLMOD_OK)
+    throw std::runtime_error("CHOLMOD: the symbolic analysis failed (status " +
+                             std::to_string(c.status) + (c.status == CHOLMOD_TOO_LARGE
+                                 ? ": the factor is too large for CHOLMOD's 32-bit indices; "
+                                   "use solvers.ip.linear = \"pcg\")"
+                                 : ")"));
   return c.lnz;
 }
 
