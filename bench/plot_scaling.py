@@ -43,6 +43,9 @@ def main(csv_path, png_path):
     with open(csv_path) as f:
         lines = series(list(csv.DictReader(f)))
     dims = sorted({d for d, _ in lines})
+    # One colour per solver and path in every panel.
+    names = sorted({name for _, name in lines})
+    colours = {name: f"C{k % 10}" for k, name in enumerate(names)}
     fig, axes = plt.subplots(1, len(dims), figsize=(6.5 * len(dims), 5), squeeze=False)
     for ax, dim in zip(axes[0], dims):
         for (d, name), points in sorted(lines.items()):
@@ -52,7 +55,7 @@ def main(csv_path, png_path):
             label = f"{name} (p = {p:.2f})" if p is not None else f"{name} (p: < 2 sizes ≥ 1e4)"
             x = [n for n, _, _ in points]
             y = [s for _, s, _ in points]
-            (line,) = ax.loglog(x, y, "o-", label=label)
+            (line,) = ax.loglog(x, y, "o-", label=label, color=colours[name])
             # A run stopped by the time limit measured fewer steps: an open marker.
             for n, s, status in points:
                 if status != "ok":
