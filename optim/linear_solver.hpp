@@ -32,6 +32,18 @@ struct LinearSolveTimings {
   long cg_iterations = 0;
   int cg_solves = 0;
   int cg_unconverged = 0;
+
+  /// Adds another solver's work (the last_* sizes stay this one's).
+  void add(const LinearSolveTimings& o) {
+    factorization_s += o.factorization_s;
+    solve_s += o.solve_s;
+    analyses += o.analyses;
+    analysis_s += o.analysis_s;
+    factorizations += o.factorizations;
+    cg_iterations += o.cg_iterations;
+    cg_solves += o.cg_solves;
+    cg_unconverged += o.cg_unconverged;
+  }
 };
 
 /// CHOLMOD Cholesky of a sparse SPD matrix with symbolic-analysis reuse: supernodal LL^T

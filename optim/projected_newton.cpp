@@ -1,16 +1,14 @@
 #include "optim/projected_newton.hpp"
 
-#include <chrono>
 #include <cmath>
 #include <stdexcept>
+
+#include "optim/stopwatch.hpp"
 
 namespace ipsph {
 
 namespace {
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+using Clock = StopwatchClock;
 }  // namespace
 
 double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, double energy,

@@ -2,7 +2,6 @@
 // nothing of each other, plus the split viscosity solve and the step's statistics.
 #include "solvers/ip/ip_solver.hpp"
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +12,7 @@
 #include "energy/viscosity_energy.hpp"
 #include "optim/lbfgs_nlopt.hpp"
 #include "optim/projected_newton.hpp"
+#include "optim/stopwatch.hpp"
 #include "solvers/ip/energy_check.hpp"
 #include "solvers/ip/ip_stats.hpp"
 #include "solvers/ip/potential_problem.hpp"
@@ -22,9 +22,6 @@ namespace ipsph {
 
 namespace {
 
-double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
 
 HessianMode hessian_mode(IpHessianModel model) {
   switch (model) {
@@ -58,14 +55,7 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
   report.line_search_failures += pre.line_search_failures;
   report.hessian_s += pre.hessian_s;
   report.line_search_s += pre.line_search_s;
-  report.linear.factorization_s += pre.linear.factorization_s;
-  report.linear.solve_s += pre.linear.solve_s;
-  report.linear.analyses += pre.linear.analyses;
-  report.linear.analysis_s += pre.linear.analysis_s;
-  report.linear.factorizations += pre.linear.factorizations;
-  report.linear.cg_iterations += pre.linear.cg_iterations;
-  report.linear.cg_solves += pre.linear.cg_solves;
-  report.linear.cg_unconverged += pre.linear.cg_unconverged;
+  report.linear.add(pre.linear);
 }
 
 /// Fluid particles from which `linear = "auto"` takes the iterative path (docs/performance.md,
@@ -232,7 +222,7 @@ class IpSolver : public Solver<Dim> {
   Points<Dim> viscous_velocity(const Points<Dim>& x_old, double dt) {
     Points<Dim> velocity = world_.fluid.velocity;
     if (!viscosity_) return velocity;
-    const auto start = std::chrono::steady_clock::now();
+    const auto start = StopwatchClock::now();
     stats_.viscosity_iterations += viscosity_->implicit_update(potential_.state_at(x_old), dt, velocity);
     stats_.viscosity_s += seconds_since(start);
     return velocity;
