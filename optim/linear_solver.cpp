@@ -31,17 +31,33 @@ Eigen::SparseMatrix<double> block_diagonal(const Eigen::MatrixXd& blocks, int bl
 
 namespace {
 /// Runs CHOLMOD (and the BLAS under it, which with OpenBLAS-OpenMP follows the OpenMP thread
-/// count) on one thread for small matrices: there, threads cost more than they bring
-/// (measured on the 800-particle dam break: factorization 9.4 s on 2 threads, 5.2 s on 1).
+/// count) on one thread for small matrices, and whenever the run itself has one thread: there,
+/// threads cost more than they bring (measured on the 800-particle dam break: factorization
+/// 9.4 s on 2 threads, 5.2 s on 1). A thread count alone does not do it: CHOLMOD's supernodal
+/// factorization asks for num_threads(CHOLMOD_OMP_NUM_THREADS) = 4 on its large supernodes
+/// whatever the count, so a one-thread run started a team of 4 threads there (wake-ups that
+/// took 0.4 s of system time in a 4.4 s run, docs/performance.md "Threads"). With no active
+/// parallel level allowed, every region runs on the calling thread, that clause included.
 class SerialBelow {
  public:
-  SerialBelow(int size, int threshold) : saved_(omp_get_max_threads()) {
-    if (size < threshold && saved_ > 1) omp_set_num_threads(1);
+  SerialBelow(int size, int threshold)
+      : threads_(omp_get_max_threads()), levels_(omp_get_max_active_levels()) {
+    if (size >= threshold && threads_ > 1) return;
+    serial_ = true;
+    omp_set_num_threads(1);
+    omp_set_max_active_levels(0);
   }
-  ~SerialBelow() { omp_set_num_threads(saved_); }
+  ~SerialBelow() {
+    if (!serial_) return;
+    omp_set_max_active_levels(levels_);
+    omp_set_num_threads(threads_);
+  }
+  SerialBelow(const SerialBelow&) = delete;
+  SerialBelow& operator=(const SerialBelow&) = delete;
 
  private:
-  int saved_;
+  int threads_, levels_;
+  bool serial_ = false;
 };
 constexpr int serial_threshold = 50000;
 }  // namespace

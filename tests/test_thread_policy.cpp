@@ -2,12 +2,16 @@
 // reports what it read at load (OMP_DISPLAY_ENV=verbose), and as summary.json records it.
 #include <gtest/gtest.h>
 
+#include <omp.h>
+
 #include <cstdio>
+#include <filesystem>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "app/thread_policy.hpp"
+#include "optim/linear_solver.hpp"
 #include "tests/test_support.hpp"
 
 namespace {
@@ -102,6 +106,52 @@ TEST(ThreadPolicy, TheDefaultCountLeavesOutTheCoresBusyElsewhere) {
   const int threads = ipsph::default_thread_count(why, 0.02);
   EXPECT_GE(threads, 1);
   EXPECT_FALSE(why.empty());
+}
+
+/// Threads of this process now (/proc/self/task): OpenMP's pool threads stay after a region.
+int process_threads() {
+  int count = 0;
+  for ([[maybe_unused]] const auto& entry : fs::directory_iterator("/proc/self/task")) ++count;
+  return count;
+}
+
+/// The 5-point Laplacian of a side x side grid plus the identity: SPD, and its factor has
+/// supernodes of more than 64 columns, where CHOLMOD's supernodal factorization asks for a
+/// team of CHOLMOD_OMP_NUM_THREADS (4) threads in its own clause.
+Eigen::SparseMatrix<double> grid_matrix(int side) {
+  std::vector<Eigen::Triplet<double>> entries;
+  const auto at = [side](int i, int j) { return i * side + j; };
+  for (int i = 0; i < side; ++i)
+    for (int j = 0; j < side; ++j) {
+      entries.emplace_back(at(i, j), at(i, j), 5.0);
+      if (i + 1 < side) entries.emplace_back(at(i + 1, j), at(i, j), -1.0);
+      if (i > 0) entries.emplace_back(at(i - 1, j), at(i, j), -1.0);
+      if (j + 1 < side) entries.emplace_back(at(i, j + 1), at(i, j), -1.0);
+      if (j > 0) entries.emplace_back(at(i, j - 1), at(i, j), -1.0);
+    }
+  Eigen::SparseMatrix<double> A(side * side, side * side);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+/// A one-thread run, and a small system on any thread count, factorize on the calling thread
+/// alone: CHOLMOD's own num_threads(4) clause does not start a team behind the thread count's
+/// back (on 2 cores it took 0.4 s of system time in a 4.4 s run). 120^2 unknowns are below the
+/// serial threshold of optim/linear_solver.cpp; 230^2 are above it.
+TEST(ThreadPolicy, CholeskyStartsNoThreadsBeyondTheRunsCount) {
+  const int saved = omp_get_max_threads();
+  const int before = process_threads();
+  for (const auto& [threads, side] : {std::pair{2, 120}, std::pair{1, 230}}) {
+    omp_set_num_threads(threads);
+    const Eigen::SparseMatrix<double> A = grid_matrix(side);
+    ipsph::SparseCholesky cholesky;
+    ipsph::LinearSolveTimings timings;
+    ASSERT_TRUE(cholesky.factorize(A, timings));
+    const Eigen::VectorXd b = Eigen::VectorXd::Ones(A.rows());
+    EXPECT_LT((A * cholesky.solve(b) - b).norm(), 1e-10 * b.norm());
+    EXPECT_EQ(process_threads(), before) << threads << " thread(s), " << side << "^2 unknowns";
+  }
+  omp_set_num_threads(saved);
 }
 
 }  // namespace
