@@ -221,7 +221,7 @@ int render_command(const ipsph::RenderOptions& render) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  ipsph::use_passive_wait_unless_set(argv);  // before anything else: it may restart the program
+  ipsph::restart_with_runtime_defaults(argv);  // before anything else: it may restart the program
   // MPI and hypre for the pcg linear solve: started on first use (or at once under mpirun),
   // finalized when main returns (optim/parallel_runtime.hpp).
   const ipsph::ParallelRuntime parallel_runtime;

@@ -195,6 +195,7 @@ class SceneRun {
     summary["bulk_modulus"] = world_.bulk_modulus;
     summary["threads"] = omp_get_max_threads();
     summary["omp_wait"] = omp_wait_settings();
+    summary["runtime_environment"] = runtime_environment();
     if (!thread_choice().empty()) summary["thread_choice"] = thread_choice();
     summary["blas"] = loaded_blas();
     summary["cleared_earlier_outputs"] = cleared_;

@@ -17,6 +17,8 @@ namespace {
 
 const char* const wait_policy_variable = "OMP_WAIT_POLICY";
 const char* const spin_count_variable = "GOMP_SPINCOUNT";
+const char* const thread_limit_variable = "OMP_THREAD_LIMIT";
+const char* const tunables_variable = "GLIBC_TUNABLES";
 
 nlohmann::json variable_or_null(const char* name) {
   const char* value = std::getenv(name);
@@ -43,17 +45,26 @@ std::string& recorded_choice() {
 
 }  // namespace
 
-void use_passive_wait_unless_set(char** argv) {
+void restart_with_runtime_defaults(char** argv) {
   if (std::getenv(wait_policy_variable) || std::getenv(spin_count_variable)) return;
-  if (setenv(wait_policy_variable, "passive", 1) != 0) return;
+  const std::string cores = std::to_string(affinity_cores());
+  if (setenv(wait_policy_variable, "passive", 1) != 0 ||
+      setenv(thread_limit_variable, cores.c_str(), 0) != 0 ||
+      setenv(tunables_variable, "glibc.malloc.hugetlb=1", 0) != 0)
+    return;
   execv("/proc/self/exe", argv);
-  // The exec failed (no /proc): this process keeps libgomp's default; say so honestly.
+  // The exec failed (no /proc): this process keeps the libraries' defaults; say so honestly.
   unsetenv(wait_policy_variable);
 }
 
 nlohmann::json omp_wait_settings() {
   return {{wait_policy_variable, variable_or_null(wait_policy_variable)},
           {spin_count_variable, variable_or_null(spin_count_variable)}};
+}
+
+nlohmann::json runtime_environment() {
+  return {{thread_limit_variable, variable_or_null(thread_limit_variable)},
+          {tunables_variable, variable_or_null(tunables_variable)}};
 }
 
 std::optional<CpuTicks> parse_cpu_ticks(const std::string& proc_stat_text) {

@@ -14,16 +14,26 @@
 
 namespace ipsph {
 
-/// libgomp reads OMP_WAIT_POLICY and GOMP_SPINCOUNT when it is loaded, before main, so a
-/// setenv in main is too late: when neither is set, this sets OMP_WAIT_POLICY=passive and
-/// executes the program again (/proc/self/exe, the same arguments; once, as the variable is
-/// then set). It returns only when the user set either variable, or when the exec failed (the
-/// run then goes on under libgomp's default, which the summary reports).
-void use_passive_wait_unless_set(char** argv);
+/// libgomp reads OMP_WAIT_POLICY, GOMP_SPINCOUNT and OMP_THREAD_LIMIT, and glibc's malloc reads
+/// GLIBC_TUNABLES, when they are loaded, before main, so a setenv in main is too late. When
+/// neither wait variable is set, this sets the run-time defaults below (each only if the user
+/// did not set it) and executes the program again (/proc/self/exe, the same arguments; once,
+/// as the wait policy is then set):
+///  - OMP_WAIT_POLICY=passive: a thread that ends a region sleeps at once instead of spinning;
+///  - OMP_THREAD_LIMIT = the cores of the affinity mask: a library's own num_threads clause
+///    (CHOLMOD asks for 4) cannot put more threads than cores on the machine;
+///  - GLIBC_TUNABLES=glibc.malloc.hugetlb=1: malloc asks for transparent huge pages, so the
+///    factor of a large CHOLMOD factorization takes 2 MiB pages (fewer page faults and TLB
+///    misses; 5.7 -> 4.0-4.7 s on a 10^5-particle IP step, docs/performance.md "Threads").
+/// It returns only when the user set a wait variable, or when the exec failed (the run then
+/// goes on under the libraries' defaults, which the summary reports).
+void restart_with_runtime_defaults(char** argv);
 
-/// The wait settings this process was started with, for summary.json: OMP_WAIT_POLICY and
+/// The settings this process was started with, for summary.json: OMP_WAIT_POLICY and
 /// GOMP_SPINCOUNT as libgomp read them (null when unset: libgomp's default).
 nlohmann::json omp_wait_settings();
+/// OMP_THREAD_LIMIT and GLIBC_TUNABLES as this process was started with (null when unset).
+nlohmann::json runtime_environment();
 
 /// Busy and total ticks of /proc/stat's first line ("cpu user nice system idle iowait irq
 /// softirq steal ..."). Busy is user + system + irq + softirq + steal: niced work is left out,

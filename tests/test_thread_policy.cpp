@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 /// (VAR=value ...) added; its stdout and stderr.
 std::string run_ipsph(const std::string& assignments, const std::string& arguments) {
   const std::string line = "cd '" IPSPH_SOURCE_DIR
-                           "' && env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT " +
+                           "' && env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT -u OMP_THREAD_LIMIT -u GLIBC_TUNABLES " +
                            assignments + " '" IPSPH_BINARY "' " + arguments + " 2>&1";
   std::string output;
   FILE* pipe = popen(line.c_str(), "r");
@@ -81,6 +81,9 @@ TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
   EXPECT_EQ(summary.at("thread_choice"), "--threads");
   EXPECT_EQ(summary.at("omp_wait").at("OMP_WAIT_POLICY"), "passive");
   EXPECT_TRUE(summary.at("omp_wait").at("GOMP_SPINCOUNT").is_null());
+  // The restart's other defaults: no team beyond the cores, huge pages for large factors.
+  EXPECT_GE(std::stoi(summary.at("runtime_environment").at("OMP_THREAD_LIMIT").get<std::string>()), 1);
+  EXPECT_EQ(summary.at("runtime_environment").at("GLIBC_TUNABLES"), "glibc.malloc.hugetlb=1");
   EXPECT_GT(summary.at("peak_memory_mib").get<double>(), 1.0);
 }
 
