@@ -2,6 +2,7 @@
 // nothing of each other, plus the split viscosity solve and the step's statistics.
 #include "solvers/ip/ip_solver.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -296,7 +297,12 @@ class IpSolver : public Solver<Dim> {
 
   /// Pressure: from the last Newton multipliers where they exist (docs/design.md §2b),
   ///   p_i = kappa max(1 - J_i, 0) - lambda_i / (h^2 V0)  at the last linearization point,
-  /// else kappa (1 - J_i) from the density.
+  /// else kappa (1 - J_i) from the density. With the compression-only energy the value is
+  /// clamped at 0 as the energy is: a row the model holds for an uncompressed particle (the
+  /// margin and monotone rows) has a multiplier of either sign, and a negative one is the
+  /// model's anti-chatter stiffness, not a tension the energy can exert (it wrote -100 to
+  /// -330 Pa on 1-9 % of the real-water dam break's particles, on the floor row and the
+  /// free surface).
   void update_pressure(const ParticleState<Dim>& state, const NewtonReport& report, double dt) {
     const double h2v = dt * dt * world_.fluid.rest_volume;
     for (int i = 0; i < state.size(); ++i)
@@ -309,6 +315,7 @@ class IpSolver : public Solver<Dim> {
       const int i = rows[k];
       if (i < 0) continue;  // a boundary sample's row
       pressure_[i] = potential_.bulk().pressure(rho[i], world_.rest_density) - report.multipliers[k] / h2v;
+      if (potential_.bulk().settings().compression_only) pressure_[i] = std::max(pressure_[i], 0.0);
     }
   }
 
