@@ -153,7 +153,7 @@ if(IPSPH_BUILD_BENCH)
   file(GLOB IPSPH_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
   if(IPSPH_BENCH_SOURCES)
     add_executable(ipsph_bench ${IPSPH_BENCH_SOURCES})
-    target_link_libraries(ipsph_bench PRIVATE ipsph_app benchmark::benchmark benchmark::benchmark_main
+    target_link_libraries(ipsph_bench PRIVATE ipsph_app benchmark::benchmark
                           ipsph_warnings)
   endif()
 endif()
