@@ -21,7 +21,7 @@ Term* IncrementalPotential<Dim>::add_term(std::unique_ptr<Term> term, bool step_
 template <int Dim>
 IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
                                                 const PotentialSettings& settings)
-    : world_(world), settings_(settings), state_(world), probe_(world) {
+    : world_(world), settings_(settings), state_(world), probe_(world), near_(world) {
   const double mass = world.fluid.mass;
   add_term(std::make_unique<InertiaEnergy<Dim>>(mass), false);
   if (world.has_gravity()) add_term(std::make_unique<GravityEnergy<Dim>>(mass, world.gravity), true);
@@ -83,13 +83,32 @@ double IncrementalPotential<Dim>::sum_of_values(const Points<Dim>& x, bool poten
   // Feasibility first: no neighbour search for a point a barrier rejects.
   for (const WeightedTerm& t : terms_)
     if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
-  const ParticleState<Dim>& s = state_at(x);
+  return sum_of_values(state_at(x), potential_only);
+}
+
+template <int Dim>
+double IncrementalPotential<Dim>::sum_of_values(const ParticleState<Dim>& s,
+                                                bool potential_only) const {
   double sum = 0;
   for (const WeightedTerm& t : terms_) {
     if (potential_only && !t.step_squared) continue;
     sum += (potential_only ? 1.0 : weight(t)) * t.term->value(s);
   }
   return sum;
+}
+
+template <int Dim>
+double IncrementalPotential<Dim>::value_near(const Points<Dim>& x) {
+  // Lists of a point farther than a hundredth of the support are not "within a hair".
+  const double hair = 0.01 * world_.support_radius();
+  if (!state_.valid || state_.position.cols() != x.cols() ||
+      (x - state_.position).colwise().squaredNorm().maxCoeff() > hair * hair)
+    return value(x);
+  for (const WeightedTerm& t : terms_)
+    if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
+  near_ = state_;
+  near_.update_keeping_lists(x);
+  return sum_of_values(near_, false);
 }
 
 template <int Dim>

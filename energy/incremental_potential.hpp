@@ -47,6 +47,9 @@ class IncrementalPotential {
   double dt() const { return dt_; }
 
   double value(const Points<Dim>& x);  // +inf where infeasible
+  /// E at a point within a hair of the last evaluated one, on that point's neighbour lists
+  /// (ParticleState::update_keeping_lists): for estimates only.
+  double value_near(const Points<Dim>& x);
   void gradient(const Points<Dim>& x, Eigen::VectorXd& gradient);
   void hessian(const Points<Dim>& x, StructuredHessian& hessian);
   /// Psi(x): the sum of the h^2-weighted terms, unweighted (gravity, bulk, barriers at this
@@ -78,6 +81,7 @@ class IncrementalPotential {
   /// sum_k w_k Psi_k(x), or with potential_only the unweighted sum of the h^2 terms; +inf
   /// where a term is infeasible.
   double sum_of_values(const Points<Dim>& x, bool potential_only);
+  double sum_of_values(const ParticleState<Dim>& s, bool potential_only) const;
   template <class Term>
   Term* add_term(std::unique_ptr<Term> term, bool step_squared);
 
@@ -89,7 +93,7 @@ class IncrementalPotential {
   BulkEnergy<Dim>* bulk_ = nullptr;          // in terms_, or standalone_bulk_
   std::unique_ptr<BulkEnergy<Dim>> standalone_bulk_;  // the pressure model of the linearized term
   std::vector<BarrierEnergy<Dim>*> barriers_;  // in terms_
-  ParticleState<Dim> state_, probe_;
+  ParticleState<Dim> state_, probe_, near_;
   Eigen::VectorXd weighted_gradient_;  // scratch: the gradient of one weight group
   double assembly_seconds_ = 0;
 };

@@ -49,13 +49,18 @@ class ParticleState {
       ++rebuilds;
       if (has_boundary()) transpose_boundary_lists();
     }
-    compute_density(world_->kernel, position, world_->fluid.mass, fluid_neighbors,
-                    boundary(), has_boundary() ? &boundary_neighbors : nullptr,
-                    world_->rest_density, density);
-    if (has_boundary()) compute_sample_density();
-    neighbor_seconds +=
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    refresh_densities(start);
     valid = true;
+  }
+
+  /// Moves to x keeping the neighbour lists as they are (no search), for a point within a hair
+  /// of the last update: a pair that would enter the support on the way is left out, and the
+  /// cubic spline is C^2 there, so its share is of third order in the move. Only estimates may
+  /// use such a state (the line search's curvature probe), never an accepted energy.
+  void update_keeping_lists(const Points<Dim>& x) {
+    const auto start = std::chrono::steady_clock::now();
+    position = x;
+    refresh_densities(start);
   }
 
   /// Density of every boundary sample that has fluid neighbours (0 for the others): its
@@ -89,6 +94,17 @@ class ParticleState {
   long rebuilds = 0;             // neighbour-list builds
 
  private:
+  /// Densities of the fluid and the samples at `position` on the current lists; the time
+  /// since `start` goes to neighbor_seconds.
+  void refresh_densities(std::chrono::steady_clock::time_point start) {
+    compute_density(world_->kernel, position, world_->fluid.mass, fluid_neighbors,
+                    boundary(), has_boundary() ? &boundary_neighbors : nullptr,
+                    world_->rest_density, density);
+    if (has_boundary()) compute_sample_density();
+    neighbor_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+
   void transpose_boundary_lists() {
     const int samples = boundary().size();
     sample_neighbors.offset.assign(samples + 1, 0);

@@ -15,6 +15,10 @@ class Problem {
   virtual ~Problem() = default;
   /// E(x); +inf where x is infeasible.
   virtual double value(const Eigen::VectorXd& x) = 0;
+  /// E at a point within a hair of the last one whose gradient was evaluated, for estimates
+  /// that never decide acceptance (the line search's curvature probe): a problem may reuse
+  /// that point's data (neighbour lists) to make it cheap. Default: value(x).
+  virtual double value_near(const Eigen::VectorXd& x) { return value(x); }
   virtual void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& gradient) = 0;
   virtual void hessian(const Eigen::VectorXd& x, StructuredHessian& hessian) = 0;
   /// Largest alpha such that x + s p is feasible for all s in [0, alpha).

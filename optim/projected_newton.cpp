@@ -1,6 +1,7 @@
 #include "optim/projected_newton.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "optim/stopwatch.hpp"
@@ -17,6 +18,11 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
   const auto start = Clock::now();
   it.feasible_alpha = settings_.feasible_fraction * problem.max_step(x, p);
   double alpha = std::min(1.0, it.feasible_alpha);
+  if (settings_.curvature_step) {
+    const double jump = parabola_minimizer(problem, x, p, energy, settings_.curvature_probe * alpha);
+    it.curvature_jump = jump > 0 && jump < settings_.curvature_jump_below * alpha;
+    if (it.curvature_jump) alpha = jump;
+  }
   Eigen::VectorXd trial;
   double trial_energy = energy;
   bool accepted = false;
@@ -27,15 +33,30 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
       accepted = true;
       break;
     }
-    alpha *= 0.5;
     ++it.backtracks;
+    alpha *= 0.5;
   }
+  if (it.curvature_jump) ++report.curvature_jumps;
   report.backtracks += it.backtracks;
   report.line_search_s += seconds_since(start);
   if (!accepted) return energy;
   it.alpha = alpha;
   x.swap(trial);
   return trial_energy;
+}
+
+double ProjectedNewton::parabola_minimizer(Problem& problem, const Eigen::VectorXd& x,
+                                           const Eigen::VectorXd& p, double energy,
+                                           double tau) const {
+  // E(x + t p) ~ E + t g.p + t^2 C / 2 near t = 0: C from E at t = tau, the slope exact.
+  const double slope = gradient_.dot(p);
+  if (!(slope < 0) || !(tau > 0)) return 0.0;
+  const double at_tau = problem.value_near(x + tau * p);
+  const double second_order = at_tau - energy - tau * slope;
+  // Near the minimizer the second-order part sinks into E's rounding: no estimate there.
+  const double rounding = 64 * std::numeric_limits<double>::epsilon() * std::abs(energy);
+  if (!std::isfinite(second_order) || second_order <= rounding) return 0.0;
+  return -slope * tau * tau / (2 * second_order);
 }
 
 Eigen::VectorXd ProjectedNewton::direction(Problem& problem, const Eigen::VectorXd& x,

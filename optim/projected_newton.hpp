@@ -24,6 +24,7 @@ struct NewtonIteration {
   double feasible_alpha = 0;      // fraction * largest feasible step (may exceed 1)
   double alpha = 0;               // accepted step length (0: no decrease found)
   int backtracks = 0;
+  bool curvature_jump = false;    // the line search jumped to the probed parabola's minimizer
   bool small = false;             // |p|_inf < step_tolerance
   bool stop_accepted = false;     // ... and the problem accepted the stop
 };
@@ -34,13 +35,24 @@ struct NewtonSettings {
   double feasible_fraction = 0.9;  // of the largest feasible step
   int max_backtracks = 60;
   bool record_energies = false;
+  /// Before the first trial of a line search, measure E's curvature C along p with one probe
+  /// at t = curvature_probe * alpha (Problem::value_near) and start from the minimizer of that
+  /// parabola, t* = -g.p / C, when t* < curvature_jump_below * alpha. The PSD model can miss
+  /// most of E's curvature along p (docs/solver.md, "Where the iterations go"): halving then
+  /// needs 5-7 evaluations per iteration and stops at a power of two below t*. Off by default:
+  /// it helps the real-water dam break at every step and can slow a step whose model adds
+  /// curvature elsewhere (measured in docs/solver.md).
+  bool curvature_step = false;
+  double curvature_probe = 1.0 / 128;
+  double curvature_jump_below = 1.0;  // of the first trial step: from t* above it, Newton's
   /// Called after every iteration's line search (empty: not called).
   std::function<void(const NewtonIteration&)> on_iteration;
 };
 
 struct NewtonReport {
   int iterations = 0;              // Newton directions computed (one factorization each)
-  int backtracks = 0;              // halvings in all line searches
+  int backtracks = 0;              // rejected trials in all line searches
+  int curvature_jumps = 0;         // line searches that jumped to t* (curvature_step)
   int line_search_failures = 0;    // line searches that found no decrease
   bool converged = false;
   bool hit_cap = false;
@@ -81,9 +93,14 @@ class ProjectedNewton {
   StopTest judge(Problem& problem, const Eigen::VectorXd& x, const Eigen::VectorXd& p) const;
 
   /// Backtracks from min(1, feasible_alpha) until E decreases; on success moves x and returns
-  /// the new E (it.alpha > 0), else leaves x and returns `energy` (it.alpha == 0).
+  /// the new E (it.alpha > 0), else leaves x and returns `energy` (it.alpha == 0). The
+  /// gradient_ member must be E's gradient at x.
   double line_search(Problem& problem, const Eigen::VectorXd& p, double energy, Eigen::VectorXd& x,
                      NewtonIteration& it, NewtonReport& report);
+
+  /// t* from one probe of E along p at t = tau (curvature_step); 0 where no positive curvature.
+  double parabola_minimizer(Problem& problem, const Eigen::VectorXd& x, const Eigen::VectorXd& p,
+                            double energy, double tau) const;
 
   NewtonSettings settings_;
   std::unique_ptr<NewtonStepSolver> linear_;

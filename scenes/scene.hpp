@@ -122,6 +122,7 @@ struct IpSettings {
   bool monotone_active_set = true;   // a bulk row, once in a step's Hessian, stays for the step
   double neighbor_skin = 0;          // Verlet-list skin as a fraction of r_s (0: exact lists)
   bool trace_newton = false;         // write newton_trace.csv: one row per Newton iteration
+  bool curvature_step = false;       // the line search starts at the probed parabola's minimizer
   double velocity_tolerance = 0.01;  // fraction of max(h|g|, characteristic speed)
   double density_tolerance = 1e-3;   // eps_rho: the step changes no density by more than this
   int max_iterations = 100;

@@ -216,7 +216,7 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "bulk_model",
+         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "bulk_model",
          "pcg_tolerance"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
@@ -228,6 +228,7 @@ class SceneParser {
     reader.boolean("monotone_active_set", settings.monotone_active_set);
     reader.boolean("boundary_energy", settings.boundary_energy);
     reader.boolean("trace_newton", settings.trace_newton);
+    reader.boolean("curvature_step", settings.curvature_step);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
     reader.number("velocity_tolerance", settings.velocity_tolerance, Bound::positive);
     reader.number("density_tolerance", settings.density_tolerance, Bound::positive);

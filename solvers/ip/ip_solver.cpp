@@ -53,6 +53,7 @@ PotentialSettings potential_settings(const Scene& scene, bool linearized) {
 void add_presolve(NewtonReport& report, const NewtonReport& pre) {
   report.iterations += pre.iterations;
   report.backtracks += pre.backtracks;
+  report.curvature_jumps += pre.curvature_jumps;
   report.line_search_failures += pre.line_search_failures;
   report.hessian_s += pre.hessian_s;
   report.line_search_s += pre.line_search_s;
@@ -102,6 +103,7 @@ class IpSolver : public Solver<Dim> {
                 make_newton_step_solver(linear_name(scene, world.fluid.size()), linear_settings(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
+    newton_.settings().curvature_step = settings_.curvature_step;
     if (settings_.trace_newton) {
       problem_.set_tracing(true);
       newton_.settings().on_iteration = [this](const NewtonIteration& it) {
@@ -393,6 +395,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"characteristic_speed", characteristic_speed_},
                    {"density_tolerance", settings_.density_tolerance},
                    {"max_iterations", settings_.max_iterations},
+                   {"curvature_step", settings_.curvature_step},
                    {"barrier_distance", potential_.barrier_distance()}};
 }
 

@@ -20,6 +20,7 @@ struct IpStats {
   long iterations_total = 0;
   int iterations_max = 0;
   long backtracks = 0;
+  long curvature_jumps = 0;  // line searches started at the probed parabola's minimizer
   int line_search_failures = 0;
   int cap_hits = 0;
   int analyses = 0;
@@ -55,6 +56,7 @@ struct IpStats {
     iterations_total += report.iterations;
     iterations_max = std::max(iterations_max, report.iterations);
     backtracks += report.backtracks;
+    curvature_jumps += report.curvature_jumps;
     line_search_failures += report.line_search_failures;
     if (report.hit_cap) ++cap_hits;
     hessian_s += report.hessian_s;
@@ -81,6 +83,7 @@ struct IpStats {
         {"iterations_total", iterations_total},
         {"iterations_max", iterations_max},
         {"backtracks", backtracks},
+        {"curvature_jumps", curvature_jumps},
         {"line_search_failures", line_search_failures},
         {"cap_hits", cap_hits},
         {"analyses", analyses},
@@ -102,6 +105,7 @@ struct IpStats {
     iterations_total = j.at("iterations_total");
     iterations_max = j.at("iterations_max");
     backtracks = j.at("backtracks");
+    curvature_jumps = j.value("curvature_jumps", 0L);
     line_search_failures = j.at("line_search_failures");
     cap_hits = j.at("cap_hits");
     analyses = j.at("analyses");
@@ -129,6 +133,7 @@ struct IpStats {
     summary["newton_iterations_max"] = iterations_max;
     summary["newton_iterations_mean"] = steps ? static_cast<double>(iterations_total) / steps : 0.0;
     summary["line_search_backtracks"] = backtracks;
+    summary["line_search_curvature_jumps"] = curvature_jumps;
     summary["line_search_failures"] = line_search_failures;
     summary["iteration_cap_hits"] = cap_hits;
     summary["min_boundary_distance"] =

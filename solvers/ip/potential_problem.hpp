@@ -24,6 +24,9 @@ class PotentialProblem : public Problem {
       : potential_(potential), density_tolerance_(density_tolerance) {}
 
   double value(const Eigen::VectorXd& x) override { return potential_.value(as_points<Dim>(x)); }
+  double value_near(const Eigen::VectorXd& x) override {
+    return potential_.value_near(as_points<Dim>(x));
+  }
   void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
     potential_.gradient(as_points<Dim>(x), g);
   }

@@ -1,0 +1,142 @@
+// The line search's curvature step (optim/projected_newton.cpp, NewtonSettings::curvature_step):
+// on a quadratic whose model Hessian has a fortieth of the true curvature (as the Gauss-Newton
+// bulk model can along Newton's direction at real stiffness, docs/solver.md), one probe of E
+// along p finds the parabola's minimizer exactly, so Newton lands on the minimizer in one
+// iteration; halving stops at a power of two below it and needs many more.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
+#include <omp.h>
+
+#include <algorithm>
+#include <string>
+#include <vector>
+
+#include "scenes/build_world.hpp"
+#include "scenes/scene_parser.hpp"
+#include "solvers/solver.hpp"
+
+#include "optim/linear_solver.hpp"
+#include "optim/projected_newton.hpp"
+
+namespace ipsph {
+namespace {
+
+/// E = 1/2 x^T A x - b^T x, A diagonal; the Hessian it reports is A / model_shortfall.
+class UnderModelledQuadratic : public Problem {
+ public:
+  UnderModelledQuadratic(Eigen::VectorXd a, Eigen::VectorXd b, double shortfall)
+      : a_(std::move(a)), b_(std::move(b)), shortfall_(shortfall) {}
+  double value(const Eigen::VectorXd& x) override {
+    return 0.5 * x.dot(a_.cwiseProduct(x)) - b_.dot(x);
+  }
+  void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    g = a_.cwiseProduct(x) - b_;
+  }
+  void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
+    h.reset(1, static_cast<int>(x.size()));
+    for (int i = 0; i < x.size(); ++i) h.blocks(0, i) = a_[i] / shortfall_;
+  }
+  Eigen::VectorXd minimizer() const { return b_.cwiseQuotient(a_); }
+
+ private:
+  Eigen::VectorXd a_, b_;
+  double shortfall_;
+};
+
+/// Newton from x; `first` receives the first iteration's record.
+NewtonReport minimize(bool curvature_step, Eigen::VectorXd& x, UnderModelledQuadratic& problem,
+                      NewtonIteration* first = nullptr) {
+  NewtonSettings settings;
+  // On |p|, which is 40 times the distance to the minimizer here: well above round-off of E.
+  settings.step_tolerance = 1e-6;
+  settings.max_iterations = 60;
+  settings.curvature_step = curvature_step;
+  if (first)
+    settings.on_iteration = [first](const NewtonIteration& it) {
+      if (it.iteration == 1) *first = it;
+    };
+  ProjectedNewton newton(settings, make_newton_step_solver("full", LinearSolveSettings{}));
+  return newton.minimize(problem, x);
+}
+
+TEST(LineSearch, CurvatureStepLandsOnTheMinimizerTheModelOvershoots) {
+  const Eigen::VectorXd a = Eigen::VectorXd::LinSpaced(6, 1.0, 3.0);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(6, -1.0, 2.0);
+  UnderModelledQuadratic problem(a, b, 40.0);
+
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(6);
+  NewtonIteration first;
+  const NewtonReport with = minimize(true, x, problem, &first);
+  EXPECT_TRUE(with.converged);
+  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-9);
+  // One iteration onto the minimizer (t* = 1/40, taken at once), one that finds a zero step.
+  EXPECT_LE(with.iterations, 2);
+  EXPECT_TRUE(first.curvature_jump);
+  EXPECT_EQ(first.backtracks, 0);
+  EXPECT_NEAR(first.alpha, 1.0 / 40, 1e-9);
+
+  Eigen::VectorXd y = Eigen::VectorXd::Zero(6);
+  const NewtonReport without = minimize(false, y, problem);
+  EXPECT_TRUE(without.converged);
+  EXPECT_LT((y - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-7);
+  // Halving accepts t = 1/32 (E falls for any t < 1/20) after 5 rejected trials, overshooting
+  // by a quarter each time: the error shrinks 4x per iteration instead of vanishing.
+  EXPECT_GE(without.iterations, 4 * with.iterations);
+  EXPECT_GE(without.backtracks, 5 * (without.iterations - 1));
+}
+
+TEST(LineSearch, CurvatureStepKeepsAnExactModelsFullStep) {
+  // With the true Hessian the parabola's minimizer is t = 1: no jump, Newton's one step.
+  UnderModelledQuadratic problem(Eigen::VectorXd::Constant(4, 2.0), Eigen::VectorXd::Ones(4), 1.0);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(4);
+  const NewtonReport report = minimize(true, x, problem);
+  EXPECT_TRUE(report.converged);
+  EXPECT_LE(report.iterations, 2);
+  EXPECT_EQ(report.curvature_jumps, 0);
+  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-12);
+}
+
+struct DamBreakSteps {
+  long newton = 0;
+  int penetrations = 0, failed = 0;
+};
+
+/// The real-water dam break, 10 steps of 5 ms, with or without the curvature step.
+DamBreakSteps dam_break_at_5ms(bool curvature_step) {
+  omp_set_num_threads(1);
+  const Scene scene = load_scene(
+      "scenes/dam_break_2d.json",
+      {"fluid.bulk_modulus=2.2e9",
+       std::string("solvers.ip.curvature_step=") + (curvature_step ? "true" : "false")});
+  World<2> world = build_world<2>(scene);
+  auto solver = make_solver<2>("ip", world, scene, 5e-3);
+  const std::vector<std::string> columns = solver->extra_columns();
+  const auto at = std::find(columns.begin(), columns.end(), "newton_iterations") - columns.begin();
+  DamBreakSteps out;
+  double t = 0;
+  for (int step = 0; step < 10; ++step, t += 5e-3) {
+    const StepResult r = solver->step(t, 5e-3);
+    out.failed += r.failed;
+    out.penetrations += r.penetrations;
+    out.newton += static_cast<long>(r.extra.at(at));
+  }
+  return out;
+}
+
+TEST(LineSearch, CurvatureStepCutsTheRealWaterDamBreaksIterationsAt5ms) {
+  // Measured on this build: 14.95 against 25.9 Newton iterations per step over the first
+  // 0.1 s (docs/solver.md); here 0.05 s. The model misses most of the bulk curvature along
+  // Newton's direction, and halving stops far below the parabola's minimizer.
+  const DamBreakSteps with = dam_break_at_5ms(true), without = dam_break_at_5ms(false);
+  EXPECT_EQ(with.failed, 0);
+  EXPECT_EQ(without.failed, 0);
+  EXPECT_EQ(with.penetrations, 0);
+  EXPECT_LT(with.newton, 0.8 * without.newton) << with.newton << " against " << without.newton;
+  RecordProperty("newton_with", static_cast<int>(with.newton));
+  RecordProperty("newton_without", static_cast<int>(without.newton));
+}
+
+}  // namespace
+}  // namespace ipsph
