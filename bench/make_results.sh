@@ -64,9 +64,13 @@ selected() {
 if [[ $generate_only -eq 0 ]]; then
   echo "== building ipsph in $build_dir" >&2
   mkdir -p "$build_dir"
-  cmake -S "$root" -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DIPSPH_BUILD_TESTS=OFF \
-    -DIPSPH_BUILD_BENCH=OFF > "$build_dir/configure.log" 2>&1 ||
-    { cat "$build_dir/configure.log" >&2; exit 1; }
+  # A build folder that is already configured (--build-dir build) keeps its own options: this
+  # script only needs the ipsph target, and must not switch someone's tests off.
+  if [[ ! -f "$build_dir/CMakeCache.txt" ]]; then
+    cmake -S "$root" -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DIPSPH_BUILD_TESTS=OFF \
+      -DIPSPH_BUILD_BENCH=OFF > "$build_dir/configure.log" 2>&1 ||
+      { cat "$build_dir/configure.log" >&2; exit 1; }
+  fi
   cmake --build "$build_dir" --target ipsph -j "$threads"
   ipsph="$build_dir/ipsph"
 
