@@ -38,13 +38,13 @@ struct NewtonSettings {
   /// Before the first trial of a line search, measure E's curvature C along p with one probe
   /// at t = curvature_probe * alpha (Problem::value_near) and start from the minimizer of that
   /// parabola, t* = -g.p / C, when t* < curvature_jump_below * alpha. The PSD model can miss
-  /// most of E's curvature along p (docs/solver.md, "Where the iterations go"): halving then
-  /// needs 5-7 evaluations per iteration and stops at a power of two below t*. Off by default:
-  /// it helps the real-water dam break at every step and can slow a step whose model adds
-  /// curvature elsewhere (measured in docs/solver.md).
+  /// most of E's curvature along p (docs/solver.md, "The curvature along Newton's direction"):
+  /// halving then needs 5-7 evaluations per iteration and stops at a power of two below t*.
+  /// Off by default: it helps the real-water dam break at every step, and can slow a step
+  /// whose model adds curvature elsewhere (measured in docs/solver.md).
   bool curvature_step = false;
   double curvature_probe = 1.0 / 128;
-  double curvature_jump_below = 1.0;  // of the first trial step: from t* above it, Newton's
+  double curvature_jump_below = 1.0;  // jump only to t* below this fraction of the first trial
   /// Called after every iteration's line search (empty: not called).
   std::function<void(const NewtonIteration&)> on_iteration;
 };
