@@ -81,9 +81,15 @@ const ParticleState<Dim>& IncrementalPotential<Dim>::state_at(const Points<Dim>&
 template <int Dim>
 double IncrementalPotential<Dim>::sum_of_values(const Points<Dim>& x, bool potential_only) {
   // Feasibility first: no neighbour search for a point a barrier rejects.
-  for (const WeightedTerm& t : terms_)
-    if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
+  if (!feasible(x)) return std::numeric_limits<double>::infinity();
   return sum_of_values(state_at(x), potential_only);
+}
+
+template <int Dim>
+bool IncrementalPotential<Dim>::feasible(const Points<Dim>& x) const {
+  for (const WeightedTerm& t : terms_)
+    if (!t.term->feasible(x, state_.time)) return false;
+  return true;
 }
 
 template <int Dim>
@@ -104,8 +110,7 @@ double IncrementalPotential<Dim>::value_near(const Points<Dim>& x) {
   if (!state_.valid || state_.position.cols() != x.cols() ||
       (x - state_.position).colwise().squaredNorm().maxCoeff() > hair * hair)
     return value(x);
-  for (const WeightedTerm& t : terms_)
-    if (!t.term->feasible(x, state_.time)) return std::numeric_limits<double>::infinity();
+  if (!feasible(x)) return std::numeric_limits<double>::infinity();
   near_ = state_;
   near_.update_keeping_lists(x);
   return sum_of_values(near_, false);

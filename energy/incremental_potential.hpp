@@ -82,6 +82,7 @@ class IncrementalPotential {
   /// where a term is infeasible.
   double sum_of_values(const Points<Dim>& x, bool potential_only);
   double sum_of_values(const ParticleState<Dim>& s, bool potential_only) const;
+  bool feasible(const Points<Dim>& x) const;  // every term accepts x (barriers: inside)
   template <class Term>
   Term* add_term(std::unique_ptr<Term> term, bool step_squared);
 
