@@ -135,6 +135,7 @@ double BulkEnergy<Dim>::rank_one_coefficient(double J, double e, bool sticky, He
     c = (active || J < 1.0 + settings_.active_margin) ? 1.0 : 0.0;
   }
   if (mode != HessianMode::exact && sticky) c = std::max(c, 1.0);
+  if (!active) c *= settings_.model_row_weight;  // the model's own rows (margin, monotone)
   return c;
 }
 

@@ -86,7 +86,8 @@ void LinearizedBulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, dou
     const int k = active[r];
     R.startVec(r);
     for (RowMatrix::InnerIterator it(rows_, k); it; ++it) R.insertBack(r, it.col()) = it.value();
-    w[r] = weight * volume_[k] * s.bulk_modulus;
+    const bool compressed = s.compression_only ? J[k] < 1.0 : true;
+    w[r] = weight * volume_[k] * s.bulk_modulus * (compressed ? 1.0 : s.model_row_weight);
     owners.push_back(owner_[k]);
     if (!sticky_.empty() && owner_[k] >= 0) sticky_[k] = 1;
   }

@@ -283,6 +283,7 @@ struct DescentCase {
   unsigned seed;
   double active_margin = 0.01;     // the solver's defaults unless a test says otherwise
   bool monotone_active_set = true;
+  double model_row_weight = BulkSettings().model_row_weight;
 };
 
 /// One implicit Euler step of a random feasible state -- a jittered, slightly compressed block
@@ -304,6 +305,7 @@ struct DescentRun {
     settings.bulk.bulk_modulus = c.bulk_modulus;
     settings.hessian_mode = c.mode;
     settings.bulk.active_margin = c.active_margin;
+    settings.bulk.model_row_weight = c.model_row_weight;
     settings.monotone_active_set = c.monotone_active_set;
     potential = std::make_unique<IncrementalPotential<Dim>>(world, settings);
     potential->begin_step(x_n, v_n, dt, dt);
@@ -451,23 +453,29 @@ TYPED_TEST(Newton, ConvergedMeansTheGradientIsSmall) {
 
 TYPED_TEST(Newton, DefaultActiveSetStopsWithinBoundedDistance) {
   // The defaults keep rows for particles just outside the active set (J < 1 + margin) and for
-  // particles that were compressed earlier in the step. That curvature, h^2 kappa V0 |dJ|^2
-  // (~10^2 m at kappa = 1e6), is not in the energy: it damps Newton's steps on those
-  // particles, so a small |p| overstates how close the stop is. Measured: 10-25 tolerances
-  // from the minimizer and the gradient down to 1.5e-3-3.6e-3 of its start (against < 3 and
-  // < 1e-3 above), for 10-30 % fewer iterations on the dam break. This pins that cost; a
-  // model change that removes it should tighten these bounds.
+  // particles that were compressed earlier in the step. Their curvature is not in the energy:
+  // at the full rank-one weight, h^2 kappa V0 |dJ|^2 (~250 times the particle's mass here),
+  // it damped Newton's steps on those particles so much that the stop came 10-22 tolerances
+  // from the minimizer, the gradient at 1.5e-3-3.6e-3 of its start. At the default weight
+  // (BulkSettings::model_row_weight = 0.05) the rows still stop the chatter; measured:
+  // 1.4-5.2 tolerances and 1.5e-4-6.7e-4 (against < 3 and < 1e-3 above). The same cases at
+  // the full weight are the contrast: the bound must separate the two.
   constexpr int Dim = TypeParam::value;
+  double farthest_at_full_weight = 0;
   for (unsigned seed : {1u, 2u, 4u}) {
-    const DescentCase c{1e6, seed == 4 ? HessianMode::lumped : HessianMode::gauss_newton, "schur",
-                        0.5, seed};
+    DescentCase c{1e6, seed == 4 ? HessianMode::lumped : HessianMode::gauss_newton, "schur", 0.5, seed};
     SCOPED_TRACE("seed " + std::to_string(seed));
     bool converged = false;
     const auto [ratio, distance, tolerance] = stop_quality<Dim>(c, converged);
     ASSERT_TRUE(converged);
-    EXPECT_LT(ratio, 1e-2);
-    EXPECT_LT(distance, 40 * tolerance);
+    EXPECT_LT(ratio, 2e-3);
+    EXPECT_LT(distance, 7 * tolerance);
+    c.model_row_weight = 1;
+    const auto [full_ratio, full_distance, full_tolerance] = stop_quality<Dim>(c, converged);
+    ASSERT_TRUE(converged);
+    farthest_at_full_weight = std::max(farthest_at_full_weight, full_distance / full_tolerance);
   }
+  EXPECT_GT(farthest_at_full_weight, 7);
 }
 
 // ---------------------------------------------------------------------------------------------

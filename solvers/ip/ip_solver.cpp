@@ -39,6 +39,7 @@ PotentialSettings potential_settings(const Scene& scene, bool linearized) {
   p.bulk.bulk_modulus = scene.fluid.bulk_modulus;
   p.bulk.compression_only = scene.ip.compression_only;
   p.bulk.active_margin = scene.ip.active_margin;
+  p.bulk.model_row_weight = scene.ip.model_row_weight;
   p.bulk.boundary_energy = scene.ip.boundary_energy;
   p.hessian_mode = hessian_mode(scene.ip.hessian);
   p.barrier_distance = scene.ip.barrier_distance;
@@ -396,6 +397,9 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"density_tolerance", settings_.density_tolerance},
                    {"max_iterations", settings_.max_iterations},
                    {"curvature_step", settings_.curvature_step},
+                   {"active_margin", settings_.active_margin},
+                   {"monotone_active_set", settings_.monotone_active_set},
+                   {"model_row_weight", settings_.model_row_weight},
                    {"barrier_distance", potential_.barrier_distance()}};
 }
 
