@@ -216,10 +216,12 @@ void fill_rows(const StructuredHessian& h, SchurSystem& system) {
 
 /// S_kl = W^{-1}_kl + sum_c RB_k(c) R_l(c) on the fixed pattern: the lower triangle summed over
 /// the entries of row l (in column order: the same sums whatever other rows S carries), then
-/// mirrored. Rows of weight 0 get 1 on the diagonal.
+/// mirrored. Rows of weight 0 get 1 on the diagonal. Size: the block size, or 0 for any
+/// (given at run time; the fixed sizes let the compiler unroll the block sums).
+template <int Size>
 void fill_s(const StructuredHessian& h, SchurSystem& system) {
   SchurPattern& pattern = system.pattern;
-  const int size = h.block_size;
+  const int size = Size > 0 ? Size : h.block_size;
   const int m = system.size();
   Eigen::SparseMatrix<double>& S = system.S;
   const int* s_outer = S.outerIndexPtr();
@@ -231,17 +233,30 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
   const double* ra = system.Ra.valuePtr();
   const double* rb = system.RB.valuePtr();
   int* position = pattern.position.data();
+  const int* rows = pattern.node_row.data();
+  std::vector<double> v(size);
   for (int l = 0; l < m; ++l) {
     for (int p = s_outer[l]; p < s_outer[l + 1]; ++p) position[s_inner[p]] = p;
-    for (int e = outer[l]; e < outer[l + 1]; ++e) {
-      const double v = ra[e];
-      if (v == 0.0) continue;
-      const int node = inner[e] / size, d = inner[e] % size;
-      const int* rows = pattern.node_row.data();
+    // Row l's entries node by node (columns are sorted: a node's entries are consecutive):
+    // one pass over the rows sharing the node adds the whole block's sum r_l,i . RB_k,i.
+    for (int e = outer[l]; e < outer[l + 1];) {
+      const int node = inner[e] / size;
+      std::fill(v.begin(), v.end(), 0.0);
+      bool any = false;
+      for (; e < outer[l + 1] && inner[e] / size == node; ++e) {
+        v[inner[e] % size] = ra[e];
+        any = any || ra[e] != 0.0;
+      }
+      if (!any) continue;
       const int end = pattern.node_start[node + 1];
       int t =
           static_cast<int>(std::lower_bound(rows + pattern.node_start[node], rows + end, l) - rows);
-      for (; t < end; ++t) s[position[rows[t]]] += rb[pattern.node_offset[t] + d] * v;
+      for (; t < end; ++t) {
+        const double* block = rb + pattern.node_offset[t];
+        double sum = 0;
+        for (int d = 0; d < size; ++d) sum += block[d] * v[d];
+        s[position[rows[t]]] += sum;
+      }
     }
     s[pattern.diagonal[l]] += h.weights[l] > 0 ? 1.0 / h.weights[l] : 1.0;
   }
@@ -265,7 +280,9 @@ void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
   }
   if (!same_structure(system.pattern, h)) build_pattern(h, system);
   fill_rows(h, system);
-  fill_s(h, system);
+  if (h.block_size == 2) fill_s<2>(h, system);
+  else if (h.block_size == 3) fill_s<3>(h, system);
+  else fill_s<0>(h, system);
 }
 
 Eigen::VectorXd schur_rhs(const SchurSystem& system, const Eigen::VectorXd& rhs) {
