@@ -29,6 +29,7 @@ struct BulkSettings {
   // That curvature is not in the energy: at full weight it damps Newton's steps on those
   // particles so much that a small step stops 10-25 tolerances from the minimizer; at 0.05
   // it still stops the chatter, within 1.4-5.2 tolerances (docs/solver.md, "Stop quality").
+  // The linearized bulk model keeps its rows at full weight (energy/linearized_bulk_energy.cpp).
   double model_row_weight = 0.05;
   // Boundary samples carry the same energy, V_b (kappa / 2) e_b^2 with rho_b from the fluid
   // and the samples around them. Without it a wall pushes with a_k only instead of the pair

@@ -65,7 +65,9 @@ template <int Dim>
 void LinearizedBulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight,
                                             HessianMode mode, StructuredHessian& hessian) {
   // Exact: kappa V chi dJ dJ^T per active row. The PSD modes keep the bulk term's anti-chatter
-  // rows (J < 1 + margin, and the monotone active set).
+  // rows (J < 1 + margin, and the monotone active set), at full weight: at the nonlinear
+  // model's model_row_weight this quadratic model took 4.1 / 50.6 linear solves per step at
+  // h = 2 / 5 ms on the real-water dam break, against 3.6 / 22.7 (docs/solver.md).
   const Eigen::VectorXd J = volume_ratios(state.position);
   const BulkSettings& s = bulk_.settings();
   std::vector<int> active;
@@ -86,8 +88,7 @@ void LinearizedBulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, dou
     const int k = active[r];
     R.startVec(r);
     for (RowMatrix::InnerIterator it(rows_, k); it; ++it) R.insertBack(r, it.col()) = it.value();
-    const bool compressed = s.compression_only ? J[k] < 1.0 : true;
-    w[r] = weight * volume_[k] * s.bulk_modulus * (compressed ? 1.0 : s.model_row_weight);
+    w[r] = weight * volume_[k] * s.bulk_modulus;
     owners.push_back(owner_[k]);
     if (!sticky_.empty() && owner_[k] >= 0) sticky_[k] = 1;
   }
