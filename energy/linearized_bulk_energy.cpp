@@ -67,7 +67,7 @@ void LinearizedBulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, dou
   // Exact: kappa V chi dJ dJ^T per active row. The PSD modes keep the bulk term's anti-chatter
   // rows (J < 1 + margin, and the monotone active set), at full weight: at the nonlinear
   // model's model_row_weight this quadratic model took 4.1 / 50.6 linear solves per step at
-  // h = 2 / 5 ms on the real-water dam break, against 3.6 / 22.7 (docs/solver.md).
+  // h = 2 / 5 ms on the real-water dam break, against 3.5 / 21.3 (docs/solver.md).
   const Eigen::VectorXd J = volume_ratios(state.position);
   const BulkSettings& s = bulk_.settings();
   std::vector<int> active;
