@@ -27,7 +27,7 @@ struct BulkSettings {
   // The rows the PSD models add where e is inactive (J >= 1: the active margin and the
   // monotone active set) carry this fraction of the rank-one curvature of a compressed row.
   // That curvature is not in the energy: at full weight it damps Newton's steps on those
-  // particles so much that a small step stops 10-25 tolerances from the minimizer; at 0.05
+  // particles so much that a small step stops 10-22 tolerances from the minimizer; at 0.05
   // it still stops the chatter, within 1.4-5.2 tolerances (docs/solver.md, "Stop quality").
   // The linearized bulk model keeps its rows at full weight (energy/linearized_bulk_energy.cpp).
   double model_row_weight = 0.05;
