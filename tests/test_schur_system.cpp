@@ -1,5 +1,6 @@
 // The Schur system formed directly from the rows (optim/schur_system.hpp):
-//  (a) S equals W_a^{-1} + R_a B^{-1} R_a^T of the generic sparse products (to round-off);
+//  (a) S equals W_a^{-1} + R_a B^{-1} R_a^T of the generic sparse products (to round-off),
+//      at the potential's block sizes (2, 3) and at the others (1, 4, partial node blocks);
 //  (b) fixed rows (every particle's row carried, the inactive ones with weight 0) give bitwise
 //      the values of a freshly formed S on the fresh pattern's entries and identity rows
 //      without couplings for the others; the step and the multipliers agree, those of the
@@ -177,6 +178,43 @@ TYPED_TEST(Schur, RefillReusesThePattern) {
   step.solve(changed, c.rhs, nullptr, timings);
   EXPECT_EQ(timings.factorizations, 2);
   EXPECT_EQ(timings.analyses, 1);
+}
+
+// The block sizes the IP potential does not use take the run-time path of the formation
+// (block size 1, and 4 with its general block inverse). Rows touch only some components of
+// a node, so a node's block in R is not always full.
+TEST(SchurBlockSizes, MatchTheSparseProductsAtAnyBlockSize) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int size : {1, 4}) {
+    SCOPED_TRACE("block size " + std::to_string(size));
+    const int nodes = 30, n = size * nodes, m = 12;
+    StructuredHessian h;
+    h.reset(size, nodes);
+    for (int i = 0; i < nodes; ++i) {
+      const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(size, size, [&] { return u(rng); });
+      h.blocks.middleCols(size * i, size) = a * a.transpose() + Eigen::MatrixXd::Identity(size, size);
+    }
+    std::vector<Eigen::Triplet<double>> entries;
+    for (int k = 0; k < m; ++k)
+      for (int c = 0; c < n; ++c)
+        if (u(rng) > 0.6) entries.emplace_back(k, c, u(rng));
+    Eigen::SparseMatrix<double, Eigen::RowMajor> R(m, n);
+    R.setFromTriplets(entries.begin(), entries.end());
+    h.rows = R;
+    h.weights = Eigen::VectorXd::NullaryExpr(m, [&] { return 2.0 + u(rng); });
+    SchurSystem system;
+    form_schur_system(h, system);
+    Eigen::MatrixXd Binv = Eigen::MatrixXd::Zero(n, n);
+    for (int i = 0; i < nodes; ++i)
+      Binv.block(size * i, size * i, size, size) = h.blocks.middleCols(size * i, size).inverse();
+    const Eigen::MatrixXd dense = Eigen::MatrixXd(R);
+    Eigen::MatrixXd S = dense * Binv * dense.transpose();
+    S.diagonal() += h.weights.cwiseInverse();
+    const Eigen::MatrixXd formed = Eigen::MatrixXd(system.S);
+    EXPECT_LT((formed - S).lpNorm<Eigen::Infinity>(), 1e-13 * S.lpNorm<Eigen::Infinity>());
+    EXPECT_EQ((formed - formed.transpose()).lpNorm<Eigen::Infinity>(), 0.0);
+  }
 }
 
 }  // namespace
