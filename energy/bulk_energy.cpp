@@ -135,7 +135,8 @@ double BulkEnergy<Dim>::rank_one_coefficient(double J, double e, bool sticky, He
     c = (active || J < 1.0 + settings_.active_margin) ? 1.0 : 0.0;
   }
   if (mode != HessianMode::exact && sticky) c = std::max(c, 1.0);
-  if (!active) c *= settings_.model_row_weight;  // the model's own rows (margin, monotone)
+  // The model's own rows: in the margin, and beyond it held only by the monotone active set.
+  if (!active) c *= J < 1.0 + settings_.active_margin ? settings_.model_row_weight : settings_.monotone_row_weight;
   return c;
 }
 

@@ -24,13 +24,16 @@ struct BulkSettings {
   double bulk_modulus = 2.2e9;   // kappa, Pa
   bool compression_only = true;  // e = min(J - 1, 0)
   double active_margin = 0.01;   // rank-one term also for J < 1 + margin
-  // The rows the PSD models add where e is inactive (J >= 1: the active margin and the
-  // monotone active set) carry this fraction of the rank-one curvature of a compressed row.
-  // That curvature is not in the energy: at full weight it damps Newton's steps on those
-  // particles so much that a small step stops 10-22 tolerances from the minimizer; at 0.05
-  // it still stops the chatter, within 1.4-5.2 tolerances (docs/solver.md, "Stop quality").
-  // The linearized bulk model keeps its rows at full weight (energy/linearized_bulk_energy.cpp).
+  // The rows the PSD models add where e is inactive (J >= 1) carry a fraction of the rank-one
+  // curvature of a compressed row: model_row_weight within the active margin, and
+  // monotone_row_weight beyond it, where only the monotone active set holds them. That
+  // curvature is not in the energy: at full weight it damps Newton's steps on those particles
+  // so much that a small step stops 10-22 tolerances from the minimizer; at 0.05 / 0.01 the
+  // rows still stop the chatter, and the stop is within 0.4-3.0 tolerances (docs/solver.md,
+  // "Stop quality"). The linearized bulk model keeps its rows at full weight
+  // (energy/linearized_bulk_energy.cpp).
   double model_row_weight = 0.05;
+  double monotone_row_weight = 0.01;
   // Boundary samples carry the same energy, V_b (kappa / 2) e_b^2 with rho_b from the fluid
   // and the samples around them. Without it a wall pushes with a_k only instead of the pair
   // form (a_k + a_b) of fluid-fluid neighbours: half the force of pressure mirroring, so the

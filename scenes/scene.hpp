@@ -118,7 +118,8 @@ struct IpSettings {
   IpBulkModel bulk_model = IpBulkModel::nonlinear;  // linearized: J about x^n (Xie et al. 2023)
   bool compression_only = true;                 // clamp (J - 1) at 0 from above
   double active_margin = 0.01;                  // keep the Gauss-Newton term for J < 1 + margin
-  double model_row_weight = 0.05;               // weight of the margin and monotone rows (J >= 1)
+  double model_row_weight = 0.05;               // weight of the margin rows (1 <= J < 1 + margin)
+  double monotone_row_weight = 0.01;            // ... of rows only the monotone set keeps
   bool boundary_energy = true;                  // boundary samples carry the bulk energy too
   bool monotone_active_set = true;   // a bulk row, once in a step's Hessian, stays for the step
   double neighbor_skin = 0;          // Verlet-list skin as a fraction of r_s (0: exact lists)

@@ -213,7 +213,7 @@ class SceneParser {
   void parse_ip(const json& value, IpSettings& settings) const {
     const ObjectReader reader(
         value, "solvers.ip", file_,
-        {"dt", "hessian", "linear", "compression_only", "active_margin", "model_row_weight", "velocity_tolerance",
+        {"dt", "hessian", "linear", "compression_only", "active_margin", "model_row_weight", "monotone_row_weight", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
          "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "bulk_model",
@@ -231,6 +231,7 @@ class SceneParser {
     reader.boolean("curvature_step", settings.curvature_step);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
     reader.number("model_row_weight", settings.model_row_weight, Bound::non_negative);
+    reader.number("monotone_row_weight", settings.monotone_row_weight, Bound::non_negative);
     reader.number("velocity_tolerance", settings.velocity_tolerance, Bound::positive);
     reader.number("density_tolerance", settings.density_tolerance, Bound::positive);
     reader.number("pcg_tolerance", settings.pcg_tolerance, Bound::positive);

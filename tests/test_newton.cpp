@@ -284,6 +284,7 @@ struct DescentCase {
   double active_margin = 0.01;     // the solver's defaults unless a test says otherwise
   bool monotone_active_set = true;
   double model_row_weight = BulkSettings().model_row_weight;
+  double monotone_row_weight = BulkSettings().monotone_row_weight;
 };
 
 /// One implicit Euler step of a random feasible state -- a jittered, slightly compressed block
@@ -306,6 +307,7 @@ struct DescentRun {
     settings.hessian_mode = c.mode;
     settings.bulk.active_margin = c.active_margin;
     settings.bulk.model_row_weight = c.model_row_weight;
+    settings.bulk.monotone_row_weight = c.monotone_row_weight;
     settings.monotone_active_set = c.monotone_active_set;
     potential = std::make_unique<IncrementalPotential<Dim>>(world, settings);
     potential->begin_step(x_n, v_n, dt, dt);
@@ -456,10 +458,10 @@ TYPED_TEST(Newton, DefaultActiveSetStopsWithinBoundedDistance) {
   // particles that were compressed earlier in the step. Their curvature is not in the energy:
   // at the full rank-one weight, h^2 kappa V0 |dJ|^2 (~250 times the particle's mass here),
   // it damped Newton's steps on those particles so much that the stop came 10-22 tolerances
-  // from the minimizer, the gradient at 1.5e-3-3.6e-3 of its start. At the default weight
-  // (BulkSettings::model_row_weight = 0.05) the rows still stop the chatter; measured:
-  // 1.4-5.2 tolerances and 1.5e-4-6.7e-4 (against < 3 and < 1e-3 above). The same cases at
-  // the full weight are the contrast: the bound must separate the two.
+  // from the minimizer, the gradient at 1.5e-3-3.6e-3 of its start. At the default weights
+  // (BulkSettings: 0.05 in the margin, 0.01 for rows only the monotone set keeps) the rows
+  // still stop the chatter; measured: 0.4-3.0 tolerances (against < 3 above). The same cases
+  // at the full weight are the contrast: the bound must separate the two.
   constexpr int Dim = TypeParam::value;
   double farthest_at_full_weight = 0;
   for (unsigned seed : {1u, 2u, 4u}) {
@@ -468,14 +470,14 @@ TYPED_TEST(Newton, DefaultActiveSetStopsWithinBoundedDistance) {
     bool converged = false;
     const auto [ratio, distance, tolerance] = stop_quality<Dim>(c, converged);
     ASSERT_TRUE(converged);
-    EXPECT_LT(ratio, 2e-3);
-    EXPECT_LT(distance, 7 * tolerance);
-    c.model_row_weight = 1;
+    EXPECT_LT(ratio, 1e-3);
+    EXPECT_LT(distance, 3.5 * tolerance);
+    c.model_row_weight = c.monotone_row_weight = 1;
     const auto [full_ratio, full_distance, full_tolerance] = stop_quality<Dim>(c, converged);
     ASSERT_TRUE(converged);
     farthest_at_full_weight = std::max(farthest_at_full_weight, full_distance / full_tolerance);
   }
-  EXPECT_GT(farthest_at_full_weight, 7);
+  EXPECT_GT(farthest_at_full_weight, 3.5);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -40,6 +40,7 @@ PotentialSettings potential_settings(const Scene& scene, bool linearized) {
   p.bulk.compression_only = scene.ip.compression_only;
   p.bulk.active_margin = scene.ip.active_margin;
   p.bulk.model_row_weight = scene.ip.model_row_weight;
+  p.bulk.monotone_row_weight = scene.ip.monotone_row_weight;
   p.bulk.boundary_energy = scene.ip.boundary_energy;
   p.hessian_mode = hessian_mode(scene.ip.hessian);
   p.barrier_distance = scene.ip.barrier_distance;
@@ -400,6 +401,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"active_margin", settings_.active_margin},
                    {"monotone_active_set", settings_.monotone_active_set},
                    {"model_row_weight", settings_.model_row_weight},
+                   {"monotone_row_weight", settings_.monotone_row_weight},
                    {"barrier_distance", potential_.barrier_distance()}};
 }
 
