@@ -125,18 +125,19 @@ void BulkEnergy<Dim>::add_gradient(const ParticleState<Dim>& state,
 template <int Dim>
 double BulkEnergy<Dim>::rank_one_coefficient(double J, double e, bool sticky, HessianMode mode) const {
   const bool active = settings_.compression_only ? J < 1.0 : true;
+  const bool in_margin = J < 1.0 + settings_.active_margin;
   double c = 0;
   if (mode == HessianMode::exact) {
     c = (active ? 1.0 : 0.0) + 2.0 * e / J;
   } else if (mode == HessianMode::projected) {
     if (active) c = std::max(0.0, 1.0 + 2.0 * e / J);
-    else if (J < 1.0 + settings_.active_margin) c = 1.0;
+    else if (in_margin) c = 1.0;
   } else {
-    c = (active || J < 1.0 + settings_.active_margin) ? 1.0 : 0.0;
+    c = (active || in_margin) ? 1.0 : 0.0;
   }
   if (mode != HessianMode::exact && sticky) c = std::max(c, 1.0);
   // The model's own rows: in the margin, and beyond it held only by the monotone active set.
-  if (!active) c *= J < 1.0 + settings_.active_margin ? settings_.model_row_weight : settings_.monotone_row_weight;
+  if (!active) c *= in_margin ? settings_.model_row_weight : settings_.monotone_row_weight;
   return c;
 }
 
