@@ -197,6 +197,17 @@ void ObjectReader::boolean(const std::string& key, bool& out) const {
   out = value->get<bool>();
 }
 
+void ObjectReader::boolean_or_choice(const std::string& key, std::string& out,
+                                     const std::vector<std::string>& words) const {
+  const json* value = find(key);
+  if (!value) return;
+  const bool valid = value->is_boolean() ||
+                     (value->is_string() &&
+                      std::find(words.begin(), words.end(), value->get<std::string>()) != words.end());
+  if (!valid) fail(key, "true, false or " + join_quoted(words), describe(*value));
+  out = value->is_boolean() ? (value->get<bool>() ? "true" : "false") : value->get<std::string>();
+}
+
 void ObjectReader::string(const std::string& key, std::string& out, Presence presence) const {
   const json* value = find(key, presence, "a string");
   if (!value) return;

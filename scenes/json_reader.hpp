@@ -49,6 +49,9 @@ class ObjectReader {
   void integer(const std::string& key, int& out, int minimum,
                Presence presence = Presence::optional) const;
   void boolean(const std::string& key, bool& out) const;
+  /// true, false or one of `words`: a boolean comes back as "true" or "false".
+  void boolean_or_choice(const std::string& key, std::string& out,
+                         const std::vector<std::string>& words) const;
   void string(const std::string& key, std::string& out,
               Presence presence = Presence::optional) const;
   void choice(const std::string& key, std::string& out, const std::vector<std::string>& allowed,

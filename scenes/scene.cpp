@@ -18,6 +18,9 @@ std::string to_string(IpLinearSolve solve) { return word_of(ip_linear_words, sol
 std::string to_string(IpStartPoint start) { return word_of(ip_start_point_words, start); }
 std::string to_string(IpMinimizer minimizer) { return word_of(ip_minimizer_words, minimizer); }
 std::string to_string(IpBulkModel model) { return word_of(ip_bulk_model_words, model); }
+std::string to_string(IpCurvatureStep mode) {
+  return mode == IpCurvatureStep::automatic ? "auto" : mode == IpCurvatureStep::on ? "true" : "false";
+}
 std::string to_string(OnIterationCap policy) { return word_of(on_iteration_cap_words, policy); }
 
 }  // namespace ipsph

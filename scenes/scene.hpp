@@ -72,6 +72,8 @@ enum class IpMinimizer { newton, lbfgs };
 /// The bulk energy (solvers.ip.bulk_model): the SPH J, J linearized about x^n, or hybrid: the
 /// linearized model solved first and the nonlinear Newton started from its solution.
 enum class IpBulkModel { nonlinear, linearized, hybrid };
+/// When the line search starts at the probed parabola's minimizer (solvers.ip.curvature_step).
+enum class IpCurvatureStep { off, on, automatic };
 /// What a step that hits the iteration cap does (solvers.ip.on_max_iterations).
 enum class OnIterationCap { continue_run, fail };
 
@@ -105,6 +107,8 @@ std::string to_string(IpLinearSolve solve);
 std::string to_string(IpStartPoint start);
 std::string to_string(IpMinimizer minimizer);
 std::string to_string(IpBulkModel model);
+/// As the scene spells it: "auto", "true" or "false".
+std::string to_string(IpCurvatureStep mode);
 std::string to_string(OnIterationCap policy);
 
 /// The section `solvers.ip`: the incremental-potential solver's parameters.
@@ -124,7 +128,10 @@ struct IpSettings {
   bool monotone_active_set = true;   // a bulk row, once in a step's Hessian, stays for the step
   double neighbor_skin = 0;          // Verlet-list skin as a fraction of r_s (0: exact lists)
   bool trace_newton = false;         // write newton_trace.csv: one row per Newton iteration
-  bool curvature_step = false;       // the line search starts at the probed parabola's minimizer
+  // The line search starts at the probed parabola's minimizer: always, never, or (auto) in
+  // the steps whose pressure curvature h^2 rho0 |g| H / (rho0 s^2) exceeds curvature_step_above.
+  IpCurvatureStep curvature_step = IpCurvatureStep::automatic;
+  double curvature_step_above = 0.25;
   double velocity_tolerance = 0.01;  // fraction of max(h|g|, characteristic speed)
   double density_tolerance = 1e-3;   // eps_rho: the step changes no density by more than this
   int max_iterations = 100;

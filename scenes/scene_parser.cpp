@@ -17,6 +17,13 @@ namespace {
 
 const char* axis_name(int axis) { return axis == 0 ? "x" : axis == 1 ? "y" : "z"; }
 
+/// solvers.ip.curvature_step: true, false or "auto".
+void read_curvature_step(const ObjectReader& reader, IpCurvatureStep& out) {
+  std::string word = to_string(out);
+  reader.boolean_or_choice("curvature_step", word, {"auto"});
+  out = word == "auto" ? IpCurvatureStep::automatic : word == "true" ? IpCurvatureStep::on : IpCurvatureStep::off;
+}
+
 /// Fails unless max > min in every axis.
 void check_increasing(const ObjectReader& reader, const std::vector<double>& min,
                       const std::vector<double>& max) {
@@ -216,7 +223,7 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "model_row_weight", "monotone_row_weight", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "bulk_model",
+         "neighbor_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "bulk_model",
          "pcg_tolerance"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
@@ -228,7 +235,8 @@ class SceneParser {
     reader.boolean("monotone_active_set", settings.monotone_active_set);
     reader.boolean("boundary_energy", settings.boundary_energy);
     reader.boolean("trace_newton", settings.trace_newton);
-    reader.boolean("curvature_step", settings.curvature_step);
+    read_curvature_step(reader, settings.curvature_step);
+    reader.number("curvature_step_above", settings.curvature_step_above, Bound::non_negative);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
     reader.number("model_row_weight", settings.model_row_weight, Bound::non_negative);
     reader.number("monotone_row_weight", settings.monotone_row_weight, Bound::non_negative);

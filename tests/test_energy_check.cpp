@@ -65,8 +65,12 @@ TEST(EnergyCheck, HoldsAtEveryStepOfTheInviscidSloshingTank) {
 
 TEST(EnergyCheck, FailsWhenNewtonIsStoppedEarlyOnPurpose) {
   // One Newton iteration per step: the iterate is not the minimizer, and on some steps it is
-  // worse than staying at x^n.
-  const nlohmann::json s = run_sloshing("one_iteration", {"solvers.ip.max_iterations=1"});
+  // worse than staying at x^n. With halving only: the curvature step (which the sloshing
+  // tank's step turns on under "auto") makes that one iteration land near the parabola's
+  // minimizer along Newton's direction, and then every step passes (worst margin +0.70
+  // tolerances, measured).
+  const nlohmann::json s = run_sloshing(
+      "one_iteration", {"solvers.ip.max_iterations=1", "solvers.ip.curvature_step=false"});
   const nlohmann::json& e = s["energy_check"];
   EXPECT_GT(e.value("violations", 0L), 0);
   ASSERT_TRUE(e["worst_margin_over_tolerance"].is_number());

@@ -101,28 +101,36 @@ TEST(LineSearch, CurvatureStepKeepsAnExactModelsFullStep) {
 struct DamBreakSteps {
   long newton = 0;
   int penetrations = 0, failed = 0;
+  long curvature_step_steps = 0;  // the summary's count
 };
 
-/// The real-water dam break, 10 steps of 5 ms, with or without the curvature step.
-DamBreakSteps dam_break_at_5ms(bool curvature_step) {
+/// The real-water dam break, 10 steps of dt, with solvers.ip.curvature_step = `mode` (true,
+/// false or "auto") and any further overrides.
+DamBreakSteps dam_break_steps(double dt, const std::string& mode, std::vector<std::string> overrides = {}) {
   omp_set_num_threads(1);
-  const Scene scene = load_scene(
-      "scenes/dam_break_2d.json",
-      {"fluid.bulk_modulus=2.2e9",
-       std::string("solvers.ip.curvature_step=") + (curvature_step ? "true" : "false")});
+  overrides.push_back("fluid.bulk_modulus=2.2e9");
+  overrides.push_back("solvers.ip.curvature_step=" + mode);
+  const Scene scene = load_scene("scenes/dam_break_2d.json", overrides);
   World<2> world = build_world<2>(scene);
-  auto solver = make_solver<2>("ip", world, scene, 5e-3);
+  auto solver = make_solver<2>("ip", world, scene, dt);
   const std::vector<std::string> columns = solver->extra_columns();
   const auto at = std::find(columns.begin(), columns.end(), "newton_iterations") - columns.begin();
   DamBreakSteps out;
   double t = 0;
-  for (int step = 0; step < 10; ++step, t += 5e-3) {
-    const StepResult r = solver->step(t, 5e-3);
+  for (int step = 0; step < 10; ++step, t += dt) {
+    const StepResult r = solver->step(t, dt);
     out.failed += r.failed;
     out.penetrations += r.penetrations;
     out.newton += static_cast<long>(r.extra.at(at));
   }
+  nlohmann::json summary;
+  solver->add_summary(summary);
+  out.curvature_step_steps = summary.at("curvature_step_steps").get<long>();
   return out;
+}
+
+DamBreakSteps dam_break_at_5ms(bool curvature_step) {
+  return dam_break_steps(5e-3, curvature_step ? "true" : "false");
 }
 
 TEST(LineSearch, CurvatureStepCutsTheRealWaterDamBreaksIterationsAt5ms) {
@@ -136,6 +144,19 @@ TEST(LineSearch, CurvatureStepCutsTheRealWaterDamBreaksIterationsAt5ms) {
   EXPECT_LT(with.newton, 0.8 * without.newton) << with.newton << " against " << without.newton;
   RecordProperty("newton_with", static_cast<int>(with.newton));
   RecordProperty("newton_without", static_cast<int>(without.newton));
+}
+
+TEST(LineSearch, AutoCurvatureStepTurnsOnWhereThePressureCurvatureExceedsTheMassTerm) {
+  // h^2 |g| H / s^2 for the dam break's column (H = 2a + s = 0.117 m, s = 2.8575 mm): 0.14 at
+  // 1 ms, 3.5 at 5 ms, 0.11 at 5 ms under g/32; auto turns the curvature step on above 0.25.
+  const DamBreakSteps large = dam_break_steps(5e-3, "\"auto\""), always = dam_break_at_5ms(true);
+  EXPECT_EQ(large.curvature_step_steps, 10);
+  EXPECT_EQ(always.curvature_step_steps, 10);
+  EXPECT_EQ(large.newton, always.newton);  // the same steps as curvature_step = true
+  EXPECT_EQ(dam_break_steps(1e-3, "\"auto\"").curvature_step_steps, 0);
+  EXPECT_EQ(dam_break_steps(5e-3, "\"auto\"", {"gravity=[0,-0.3066]"}).curvature_step_steps, 0);
+  EXPECT_EQ(dam_break_steps(5e-3, "\"auto\"", {"solvers.ip.curvature_step_above=4"}).curvature_step_steps, 0);
+  EXPECT_EQ(dam_break_at_5ms(false).curvature_step_steps, 0);
 }
 
 }  // namespace

@@ -167,6 +167,22 @@ TEST(SceneParser, WrongType) {
   expect_field_error(
       "wrong_type_iterations", [](json& d) { d["solvers"]["ip"]["max_iterations"] = "many"; },
       "solvers.ip.max_iterations", "a positive integer");
+  expect_field_error(
+      "wrong_word_curvature", [](json& d) { d["solvers"]["ip"]["curvature_step"] = "always"; },
+      "solvers.ip.curvature_step", "expected true, false or \"auto\", got \"always\"");
+}
+
+TEST(SceneParser, CurvatureStepTakesABooleanOrAuto) {
+  EXPECT_EQ(load_scene(write_scene("curvature_default", minimal_scene())).ip.curvature_step,
+            IpCurvatureStep::automatic);
+  const std::pair<const char*, IpCurvatureStep> cases[] = {
+      {"true", IpCurvatureStep::on}, {"false", IpCurvatureStep::off}, {"auto", IpCurvatureStep::automatic}};
+  for (const auto& [word, mode] : cases) {
+    const Scene scene = load_scene(write_scene("curvature", minimal_scene()),
+                                   {std::string("solvers.ip.curvature_step=") + word});
+    EXPECT_EQ(scene.ip.curvature_step, mode) << word;
+    EXPECT_EQ(to_string(scene.ip.curvature_step), word);
+  }
 }
 
 TEST(SceneParser, UnknownKeyAtTopLevel) {

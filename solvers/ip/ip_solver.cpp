@@ -105,7 +105,6 @@ class IpSolver : public Solver<Dim> {
                 make_newton_step_solver(linear_name(scene, world.fluid.size()), linear_settings(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
-    newton_.settings().curvature_step = settings_.curvature_step;
     if (settings_.trace_newton) {
       problem_.set_tracing(true);
       newton_.settings().on_iteration = [this](const NewtonIteration& it) {
@@ -146,6 +145,7 @@ class IpSolver : public Solver<Dim> {
       step_time_ = t;
       const double psi_start = potential_.potential_energy(x_old);
       Eigen::VectorXd x = start_point(x_old, velocity, dt);
+      choose_curvature_step(x_old, dt);
       NewtonReport presolve;
       if (linearized_) presolve = hybrid_start(x_old, velocity, t, dt, x);
       report = minimize(x, t, r);
@@ -256,6 +256,23 @@ class IpSolver : public Solver<Dim> {
     if (std::isfinite(potential_.value(as_points<Dim>(y)))) x.swap(y);
     else ++stats_.presolve_fallbacks;
     return report;
+  }
+
+  /// The line search's curvature step for this step (NewtonSettings::curvature_step). auto:
+  /// where the hydrostatic pressure's curvature across a pair, h^2 |g| H / s^2 against the
+  /// mass term (H the fluid's extent along g), exceeds curvature_step_above: there the
+  /// Gauss-Newton model misses most of E's curvature along its direction (docs/solver.md).
+  void choose_curvature_step(const Points<Dim>& x, double dt) {
+    bool on = settings_.curvature_step == IpCurvatureStep::on;
+    if (settings_.curvature_step == IpCurvatureStep::automatic && world_.has_gravity() && x.cols() > 0) {
+      const Vec<Dim> down = world_.gravity.normalized();
+      const Eigen::RowVectorXd depth = down.transpose() * x;
+      const double extent = depth.maxCoeff() - depth.minCoeff() + world_.spacing;
+      const double ratio = dt * dt * world_.gravity.norm() * extent / (world_.spacing * world_.spacing);
+      on = ratio > settings_.curvature_step_above;
+    }
+    newton_.settings().curvature_step = on;
+    if (on) ++stats_.curvature_step_steps;
   }
 
   /// The stop rule's velocity bound: a fraction of max(h |g|, the characteristic speed).
@@ -397,7 +414,10 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"characteristic_speed", characteristic_speed_},
                    {"density_tolerance", settings_.density_tolerance},
                    {"max_iterations", settings_.max_iterations},
-                   {"curvature_step", settings_.curvature_step},
+                   {"curvature_step", settings_.curvature_step == IpCurvatureStep::automatic
+                                          ? nlohmann::json("auto")
+                                          : nlohmann::json(settings_.curvature_step == IpCurvatureStep::on)},
+                   {"curvature_step_above", settings_.curvature_step_above},
                    {"active_margin", settings_.active_margin},
                    {"monotone_active_set", settings_.monotone_active_set},
                    {"model_row_weight", settings_.model_row_weight},

@@ -21,6 +21,7 @@ struct IpStats {
   int iterations_max = 0;
   long backtracks = 0;
   long curvature_jumps = 0;  // line searches started at the probed parabola's minimizer
+  long curvature_step_steps = 0;  // steps that ran with the curvature step (auto: chosen)
   int line_search_failures = 0;
   int cap_hits = 0;
   int analyses = 0;
@@ -84,6 +85,7 @@ struct IpStats {
         {"iterations_max", iterations_max},
         {"backtracks", backtracks},
         {"curvature_jumps", curvature_jumps},
+        {"curvature_step_steps", curvature_step_steps},
         {"line_search_failures", line_search_failures},
         {"cap_hits", cap_hits},
         {"analyses", analyses},
@@ -106,6 +108,7 @@ struct IpStats {
     iterations_max = j.at("iterations_max");
     backtracks = j.at("backtracks");
     curvature_jumps = j.value("curvature_jumps", 0L);
+    curvature_step_steps = j.value("curvature_step_steps", 0L);  // absent in older checkpoints
     line_search_failures = j.at("line_search_failures");
     cap_hits = j.at("cap_hits");
     analyses = j.at("analyses");
@@ -134,6 +137,7 @@ struct IpStats {
     summary["newton_iterations_mean"] = steps ? static_cast<double>(iterations_total) / steps : 0.0;
     summary["line_search_backtracks"] = backtracks;
     summary["line_search_curvature_jumps"] = curvature_jumps;
+    summary["curvature_step_steps"] = curvature_step_steps;
     summary["line_search_failures"] = line_search_failures;
     summary["iteration_cap_hits"] = cap_hits;
     summary["min_boundary_distance"] =
