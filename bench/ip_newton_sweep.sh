@@ -3,10 +3,11 @@
 # for every bulk model, Hessian model, line search and step (docs/solver.md, large steps).
 # Usage: bash bench/ip_newton_sweep.sh [OUT_DIR] [THREADS]    (writes OUT_DIR/newton_sweep.md)
 #   IPSPH_SWEEP_DTS="0.001 0.005"  IPSPH_SWEEP_MODELS="gauss_newton"  IPSPH_SWEEP_BULK="nonlinear"
-#   IPSPH_SWEEP_LINE_SEARCH="halving"
+#   IPSPH_SWEEP_LINE_SEARCH="auto"
 # restrict the sweep (defaults: h = 1, 2, 5, 10, 20 ms; every Hessian and bulk model this
-# build accepts; the line search halving from the full step (the default) and with
-# solvers.ip.curvature_step). A run that fails is a row with its status.
+# build accepts; the line search as solvers.ip.curvature_step = "auto" chooses it per step
+# (the default), halving from the full step (false) and with the curvature step (true)).
+# A run that fails is a row with its status.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/newton_sweep}
@@ -20,8 +21,8 @@ table="$out/newton_sweep.md"
 } > "$table"
 for bulk in ${IPSPH_SWEEP_BULK:-nonlinear linearized hybrid}; do
  for model in ${IPSPH_SWEEP_MODELS:-gauss_newton lumped projected}; do
- for search in ${IPSPH_SWEEP_LINE_SEARCH:-halving curvature}; do
-  curvature=false; [ "$search" = curvature ] && curvature=true
+ for search in ${IPSPH_SWEEP_LINE_SEARCH:-auto halving curvature}; do
+  case "$search" in auto) curvature=auto ;; curvature) curvature=true ;; *) curvature=false ;; esac
   for dt in ${IPSPH_SWEEP_DTS:-0.001 0.002 0.005 0.010 0.020}; do
     run="$out/${bulk}_${model}_${search}_${dt}"
     # The run loop cuts a step at the next output time: a step above the scene's 10 ms output
