@@ -129,7 +129,8 @@ struct IpSettings {
   double neighbor_skin = 0;          // Verlet-list skin as a fraction of r_s (0: exact lists)
   bool trace_newton = false;         // write newton_trace.csv: one row per Newton iteration
   // The line search starts at the probed parabola's minimizer: always, never, or (auto) in
-  // the steps whose pressure curvature h^2 rho0 |g| H / (rho0 s^2) exceeds curvature_step_above.
+  // the steps whose hydrostatic pressure curvature h^2 |g| H / s^2 (H: the fluid's extent along
+  // g) exceeds curvature_step_above (never for the linearized bulk model).
   IpCurvatureStep curvature_step = IpCurvatureStep::automatic;
   double curvature_step_above = 0.25;
   double velocity_tolerance = 0.01;  // fraction of max(h|g|, characteristic speed)

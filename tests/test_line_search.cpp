@@ -157,6 +157,9 @@ TEST(LineSearch, AutoCurvatureStepTurnsOnWhereThePressureCurvatureExceedsTheMass
   EXPECT_EQ(dam_break_steps(5e-3, "\"auto\"", {"gravity=[0,-0.3066]"}).curvature_step_steps, 0);
   EXPECT_EQ(dam_break_steps(5e-3, "\"auto\"", {"solvers.ip.curvature_step_above=4"}).curvature_step_steps, 0);
   EXPECT_EQ(dam_break_at_5ms(false).curvature_step_steps, 0);
+  // The linearized bulk model is quadratic in x: its model has the bulk curvature.
+  EXPECT_EQ(dam_break_steps(5e-3, "\"auto\"", {"solvers.ip.bulk_model=linearized"}).curvature_step_steps, 0);
+  EXPECT_EQ(dam_break_steps(5e-3, "\"auto\"", {"solvers.ip.bulk_model=hybrid"}).curvature_step_steps, 10);
 }
 
 }  // namespace

@@ -262,9 +262,11 @@ class IpSolver : public Solver<Dim> {
   /// where the hydrostatic pressure's curvature across a pair, h^2 |g| H / s^2 against the
   /// mass term (H the fluid's extent along g), exceeds curvature_step_above: there the
   /// Gauss-Newton model misses most of E's curvature along its direction (docs/solver.md).
+  /// Not for the linearized bulk model, whose bulk energy the model has exactly.
   void choose_curvature_step(const Points<Dim>& x, double dt) {
     bool on = settings_.curvature_step == IpCurvatureStep::on;
-    if (settings_.curvature_step == IpCurvatureStep::automatic && world_.has_gravity() && x.cols() > 0) {
+    if (settings_.curvature_step == IpCurvatureStep::automatic && world_.has_gravity() && x.cols() > 0 &&
+        settings_.bulk_model != IpBulkModel::linearized) {
       const Vec<Dim> down = world_.gravity.normalized();
       const Eigen::RowVectorXd depth = down.transpose() * x;
       const double extent = depth.maxCoeff() - depth.minCoeff() + world_.spacing;
