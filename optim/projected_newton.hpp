@@ -40,8 +40,9 @@ struct NewtonSettings {
   /// parabola, t* = -g.p / C, when t* < curvature_jump_below * alpha. The PSD model can miss
   /// most of E's curvature along p (docs/solver.md, "The curvature along Newton's direction"):
   /// halving then needs 5-7 evaluations per iteration and stops at a power of two below t*.
-  /// Off by default: it helps the real-water dam break at every step, and can slow a step
-  /// whose model adds curvature elsewhere (measured in docs/solver.md).
+  /// Off here: the IP solver turns it on per step where the pressure curvature is large
+  /// (solvers.ip.curvature_step = "auto", docs/solver.md), as it can slow a step whose
+  /// model adds curvature elsewhere.
   bool curvature_step = false;
   double curvature_probe = 1.0 / 128;
   double curvature_jump_below = 1.0;  // jump only to t* below this fraction of the first trial

@@ -162,5 +162,32 @@ TEST(LineSearch, AutoCurvatureStepTurnsOnWhereThePressureCurvatureExceedsTheMass
   EXPECT_EQ(dam_break_steps(5e-3, "\"auto\"", {"solvers.ip.bulk_model=hybrid"}).curvature_step_steps, 10);
 }
 
+TEST(LineSearch, AutoCurvatureStepIsChosenForEachStepFromItsOwnLength) {
+  // One solver, two steps: 5 ms (ratio 3.5: on), then 1 ms (0.14: off). A choice made once,
+  // or from the solver's configured step, would count 2 or 0.
+  omp_set_num_threads(1);
+  const Scene scene = load_scene("scenes/dam_break_2d.json", {"fluid.bulk_modulus=2.2e9"});
+  World<2> world = build_world<2>(scene);
+  auto solver = make_solver<2>("ip", world, scene, 5e-3);
+  EXPECT_FALSE(solver->step(0, 5e-3).failed);
+  EXPECT_FALSE(solver->step(5e-3, 1e-3).failed);
+  nlohmann::json summary;
+  solver->add_summary(summary);
+  EXPECT_EQ(summary.at("curvature_step_steps").get<long>(), 1);
+  EXPECT_EQ(summary.at("ip").at("curvature_step").get<std::string>(), "auto");
+}
+
+TEST(LineSearch, AutoCurvatureStepIsNotCountedForTheLbfgsMinimizer) {
+  omp_set_num_threads(1);
+  const Scene scene = load_scene("scenes/dam_break_2d.json",
+                                 {"solvers.ip.minimizer=lbfgs"});
+  World<2> world = build_world<2>(scene);
+  auto solver = make_solver<2>("ip", world, scene, 5e-3);
+  EXPECT_FALSE(solver->step(0, 5e-3).failed);
+  nlohmann::json summary;
+  solver->add_summary(summary);
+  EXPECT_EQ(summary.at("curvature_step_steps").get<long>(), 0);  // no line search of Newton's
+}
+
 }  // namespace
 }  // namespace ipsph

@@ -138,6 +138,7 @@ class IpSolver : public Solver<Dim> {
     StepResult r;
     NewtonReport report;
     StepEnergy energy;
+    bool curvature = false;  // this step's line search starts at the probed parabola's minimizer
     try {
       const Points<Dim> velocity = viscous_velocity(x_old, dt);
       potential_.begin_step(x_old, velocity, dt, t + dt);
@@ -145,9 +146,13 @@ class IpSolver : public Solver<Dim> {
       step_time_ = t;
       const double psi_start = potential_.potential_energy(x_old);
       Eigen::VectorXd x = start_point(x_old, velocity, dt);
-      choose_curvature_step(x_old, dt);
+      curvature = curvature_step_for(x_old, dt);
       NewtonReport presolve;
+      // The hybrid's linearized presolve follows the linearized model's rule: halving unless
+      // the scene asks for the curvature step in every step.
+      newton_.settings().curvature_step = settings_.curvature_step == IpCurvatureStep::on;
       if (linearized_) presolve = hybrid_start(x_old, velocity, t, dt, x);
+      newton_.settings().curvature_step = curvature;
       report = minimize(x, t, r);
       add_presolve(report, presolve);
       fluid.position = as_points<Dim>(x);
@@ -165,6 +170,7 @@ class IpSolver : public Solver<Dim> {
       return r;
     }
     stats_.add(report);
+    if (curvature) ++stats_.curvature_step_steps;
     stats_.add(energy);
     stats_.min_boundary_distance =
         std::min(stats_.min_boundary_distance, potential_.min_boundary_distance(fluid.position));
@@ -262,8 +268,10 @@ class IpSolver : public Solver<Dim> {
   /// where the hydrostatic pressure's curvature across a pair, h^2 |g| H / s^2 against the
   /// mass term (H the fluid's extent along g), exceeds curvature_step_above: there the
   /// Gauss-Newton model misses most of E's curvature along its direction (docs/solver.md).
-  /// Not for the linearized bulk model, whose bulk energy the model has exactly.
-  void choose_curvature_step(const Points<Dim>& x, double dt) {
+  /// Not for the linearized bulk model, whose bulk energy the model has exactly, nor for the
+  /// L-BFGS minimizer, which has no such line search.
+  bool curvature_step_for(const Points<Dim>& x, double dt) const {
+    if (settings_.minimizer == IpMinimizer::lbfgs) return false;
     bool on = settings_.curvature_step == IpCurvatureStep::on;
     if (settings_.curvature_step == IpCurvatureStep::automatic && world_.has_gravity() && x.cols() > 0 &&
         settings_.bulk_model != IpBulkModel::linearized) {
@@ -273,8 +281,7 @@ class IpSolver : public Solver<Dim> {
       const double ratio = dt * dt * world_.gravity.norm() * extent / (world_.spacing * world_.spacing);
       on = ratio > settings_.curvature_step_above;
     }
-    newton_.settings().curvature_step = on;
-    if (on) ++stats_.curvature_step_steps;
+    return on;
   }
 
   /// The stop rule's velocity bound: a fraction of max(h |g|, the characteristic speed).
