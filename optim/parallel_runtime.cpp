@@ -16,6 +16,14 @@
 #endif
 #ifdef IPSPH_LEAK_SANITIZER
 #include <sanitizer/lsan_interface.h>
+
+/// The sanitizer's defaults for every binary that links this file (ipsph and the tests; the
+/// environment's ASAN_OPTIONS still wins). Open MPI's plug-ins keep dynamic TLS and are
+/// unloaded when MPI ends; LeakSanitizer's exit-time scan of the dynamic TLS it tracked then
+/// reads unloaded blocks and dies ("Tracer caught signal 11"), which happened on every run of
+/// RunLinearSolve.PcgFollowsTheCholmodRunOnTheWaterDamBreak after an unrelated change moved the
+/// binary's layout. Without tracking __tls_get_addr the scan skips those blocks.
+extern "C" const char* __asan_default_options() { return "intercept_tls_get_addr=0"; }
 #endif
 
 namespace ipsph {
