@@ -146,12 +146,14 @@ class IpSolver : public Solver<Dim> {
       step_time_ = t;
       const double psi_start = potential_.potential_energy(x_old);
       Eigen::VectorXd x = start_point(x_old, velocity, dt);
-      curvature = curvature_step_for(x_old, dt);
       NewtonReport presolve;
-      // The hybrid's linearized presolve follows the linearized model's rule: halving unless
-      // the scene asks for the curvature step in every step.
-      newton_.settings().curvature_step = settings_.curvature_step == IpCurvatureStep::on;
-      if (linearized_) presolve = hybrid_start(x_old, velocity, t, dt, x);
+      if (linearized_) {
+        // The hybrid's linearized presolve follows the linearized model's rule: halving
+        // unless the scene asks for the curvature step in every step.
+        newton_.settings().curvature_step = settings_.curvature_step == IpCurvatureStep::on;
+        presolve = hybrid_start(x_old, velocity, t, dt, x);
+      }
+      curvature = curvature_step_for(x_old, dt);
       newton_.settings().curvature_step = curvature;
       report = minimize(x, t, r);
       add_presolve(report, presolve);
