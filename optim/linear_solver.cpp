@@ -1,5 +1,6 @@
 #include "optim/linear_solver.hpp"
 
+#include "optim/inline_regions.hpp"
 #include "optim/pcg_step.hpp"
 #include "optim/stopwatch.hpp"
 
@@ -7,6 +8,7 @@
 #include <amd.h>
 #include <omp.h>
 #include <chrono>
+#include <optional>
 #include <stdexcept>
 
 namespace ipsph {
@@ -38,6 +40,10 @@ namespace {
 /// whatever the count, so a one-thread run started a team of 4 threads there (wake-ups that
 /// took 0.4 s of system time in a 4.4 s run, docs/performance.md "Threads"). With no active
 /// parallel level allowed, every region runs on the calling thread, that clause included.
+///
+/// Inside it the regions also run inline, without a team (optim/inline_regions.hpp): each
+/// would be a team of one, and libgomp's set-up and end-of-region futex call for those cost
+/// about 14 % of the 800-particle run (docs/performance.md, "Direct path").
 class SerialBelow {
  public:
   SerialBelow(int size, int threshold)
@@ -46,9 +52,11 @@ class SerialBelow {
     serial_ = true;
     omp_set_num_threads(1);
     omp_set_max_active_levels(0);
+    inline_.emplace();
   }
   ~SerialBelow() {
     if (!serial_) return;
+    inline_.reset();
     omp_set_max_active_levels(levels_);
     omp_set_num_threads(threads_);
   }
@@ -58,6 +66,7 @@ class SerialBelow {
  private:
   int threads_, levels_;
   bool serial_ = false;
+  std::optional<InlineParallelRegions> inline_;  // while serial_
 };
 constexpr int serial_threshold = 50000;
 }  // namespace

@@ -8,9 +8,13 @@
 #include <filesystem>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
+#include <Eigen/CholmodSupport>
+
 #include "app/thread_policy.hpp"
+#include "optim/inline_regions.hpp"
 #include "optim/linear_solver.hpp"
 #include "tests/test_support.hpp"
 
@@ -154,6 +158,77 @@ TEST(ThreadPolicy, CholeskyStartsNoThreadsBeyondTheRunsCount) {
     EXPECT_LT((A * cholesky.solve(b) - b).norm(), 1e-10 * b.norm());
     EXPECT_EQ(process_threads(), before) << threads << " thread(s), " << side << "^2 unknowns";
   }
+  omp_set_num_threads(saved);
+}
+
+/// The program's GOMP_parallel (optim/inline_regions.cpp) runs a region inline inside the scope:
+/// a team of one, without libgomp; outside it, libgomp runs the region as asked. (GCC builds:
+/// a region of this file compiled by clang calls libomp instead.)
+TEST(InlineRegions, ARegionInsideTheScopeRunsOnTheCallingThread) {
+#if defined(__clang__)
+  GTEST_SKIP() << "clang compiles this program's regions for libomp (__kmpc_fork_call), not "
+                  "GOMP_parallel: only CHOLMOD's and the BLAS's regions go through it there";
+#endif
+  const long before = ipsph::InlineParallelRegions::count();
+  int threads = 0, in_parallel = -1, level = -1;
+  {
+    const ipsph::InlineParallelRegions scope;
+    EXPECT_TRUE(ipsph::InlineParallelRegions::active());
+#pragma omp parallel num_threads(2)
+    {
+      threads = omp_get_num_threads();
+      in_parallel = omp_in_parallel();
+      level = omp_get_level();
+    }
+  }
+  EXPECT_FALSE(ipsph::InlineParallelRegions::active());
+  EXPECT_EQ(ipsph::InlineParallelRegions::count(), before + 1);
+  EXPECT_EQ(threads, 1);
+  EXPECT_EQ(in_parallel, 0);
+  EXPECT_EQ(level, 0);  // no region at all, not an inactive one
+#pragma omp parallel num_threads(2)
+  {
+#pragma omp single
+    threads = omp_get_num_threads();
+  }
+  EXPECT_EQ(ipsph::InlineParallelRegions::count(), before + 1);
+  EXPECT_EQ(threads, std::min(2, omp_get_thread_limit()));
+}
+
+/// CHOLMOD's supernodal regions go through it: a one-thread factorization runs them inline
+/// (the count grows; it stays put if the dynamic linker bound CHOLMOD to libgomp instead),
+/// and the factor is bitwise the one libgomp's teams of one give.
+TEST(InlineRegions, CholmodsRegionsRunInlineInAOneThreadFactorization) {
+  const int saved = omp_get_max_threads(), levels = omp_get_max_active_levels();
+  omp_set_num_threads(1);
+  const Eigen::SparseMatrix<double> A = grid_matrix(120);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), -1.0, 2.0);
+  const auto solve = [&](bool inline_regions, long& regions) {
+    std::optional<ipsph::InlineParallelRegions> scope;
+    if (inline_regions) scope.emplace();
+    omp_set_max_active_levels(0);
+    const long before = ipsph::InlineParallelRegions::count();
+    Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower> llt(A);
+    EXPECT_EQ(llt.info(), Eigen::Success);
+    const Eigen::VectorXd x = llt.solve(b);
+    regions = ipsph::InlineParallelRegions::count() - before;
+    omp_set_max_active_levels(levels);
+    return x;
+  };
+  long with_libgomp = 0, inline_regions = 0;
+  const Eigen::VectorXd teams = solve(false, with_libgomp);
+  const Eigen::VectorXd inlined = solve(true, inline_regions);
+  EXPECT_EQ(with_libgomp, 0);
+  EXPECT_GT(inline_regions, 100) << "CHOLMOD's regions did not reach the program's GOMP_parallel";
+  EXPECT_EQ(teams, inlined);
+  EXPECT_LT((A * inlined - b).norm(), 1e-10 * b.norm());
+  // SparseCholesky's one-thread factorizations take that path.
+  const long before = ipsph::InlineParallelRegions::count();
+  ipsph::SparseCholesky cholesky;
+  ipsph::LinearSolveTimings timings;
+  ASSERT_TRUE(cholesky.factorize(A, timings));
+  EXPECT_GT(ipsph::InlineParallelRegions::count(), before + 100);
+  EXPECT_LT((cholesky.solve(b) - inlined).norm(), 1e-12 * inlined.norm());
   omp_set_num_threads(saved);
 }
 
