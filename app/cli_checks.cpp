@@ -64,9 +64,11 @@ void check_output_folder(const std::string& option, const std::string& folder) {
                                 " is not writable");
 }
 
-void check_scene_input(const std::string& scene_path, const std::vector<std::string>& overrides,
-                       const SizeLimits& limits) {
-  check_scene_size(load_scene(scene_path, overrides), limits);
+SizeEstimate check_scene_input(const std::string& scene_path, const std::vector<std::string>& overrides,
+                               const SizeLimits& limits) {
+  const Scene scene = load_scene(scene_path, overrides);
+  check_scene_size(scene, limits);
+  return estimate_size(scene);
 }
 
 }  // namespace ipsph::cli

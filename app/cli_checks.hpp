@@ -21,8 +21,9 @@ std::string non_negative_finite(const std::string& text);
 /// is writable, or can be created (its nearest existing ancestor is a writable folder).
 void check_output_folder(const std::string& option, const std::string& folder);
 
-/// Loads the scene (throws SceneError for bad input) and holds it to the size limits.
-void check_scene_input(const std::string& scene_path, const std::vector<std::string>& overrides,
-                       const SizeLimits& limits);
+/// Loads the scene (throws SceneError for bad input), holds it to the size limits and returns
+/// the size estimate.
+SizeEstimate check_scene_input(const std::string& scene_path, const std::vector<std::string>& overrides,
+                               const SizeLimits& limits);
 
 }  // namespace ipsph::cli

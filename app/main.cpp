@@ -25,10 +25,11 @@ const CLI::Validator non_negative{ipsph::cli::non_negative_finite, ">= 0"};
 const CLI::Range thread_count{0, ipsph::cli::max_threads};
 
 /// The bad-input checks that need the scene or the file system, before anything is written.
-void check_input(const std::string& scene, const std::vector<std::string>& overrides,
-                 const std::string& out_dir, const ipsph::SizeLimits& limits) {
+/// The checks of a command's input; returns the scene's size estimate.
+ipsph::SizeEstimate check_input(const std::string& scene, const std::vector<std::string>& overrides,
+                                const std::string& out_dir, const ipsph::SizeLimits& limits) {
   ipsph::cli::check_output_folder("--out", out_dir);
-  ipsph::cli::check_scene_input(scene, overrides, limits);
+  return ipsph::cli::check_scene_input(scene, overrides, limits);
 }
 
 void add_limit_options(CLI::App* command, ipsph::SizeLimits& limits) {
@@ -44,8 +45,10 @@ void add_limit_options(CLI::App* command, ipsph::SizeLimits& limits) {
 
 
 /// The thread count of a command: --threads if given, else OMP_NUM_THREADS's (0: left to
-/// libgomp), else the cores other processes leave free (app/thread_policy.hpp).
-int choose_threads(int requested) {
+/// libgomp), else one for a scene of fewer than ipsph::one_thread_below_particles fluid
+/// particles (0: size unknown), else the cores other processes leave free
+/// (app/thread_policy.hpp).
+int choose_threads(int requested, double fluid_particles = 0) {
   if (requested > 0) {
     ipsph::note_thread_choice("--threads");
     return requested;
@@ -55,6 +58,11 @@ int choose_threads(int requested) {
     return 0;
   }
   std::string why;
+  const int by_size = ipsph::threads_for_size(fluid_particles, why);
+  if (by_size > 0) {
+    ipsph::note_thread_choice(why);
+    return by_size;
+  }
   const int threads = ipsph::default_thread_count(why);
   ipsph::note_thread_choice(why);
   return threads;
@@ -62,8 +70,11 @@ int choose_threads(int requested) {
 
 int run_command(ipsph::RunOptions options, const ipsph::SizeLimits& limits) {
   // A resumed run's scene and options are the checkpoint's, checked when it was started.
-  if (!options.resume) check_input(options.scene_path, options.overrides, options.out_dir, limits);
-  options.threads = choose_threads(options.threads);  // after the checks: bad input exits at once
+  // A resumed run's size is not looked at here: its thread count follows the load.
+  const double fluid = options.resume
+                           ? 0.0
+                           : check_input(options.scene_path, options.overrides, options.out_dir, limits).fluid;
+  options.threads = choose_threads(options.threads, fluid);  // after the checks: bad input exits at once
   const ipsph::RunOutcome outcome = ipsph::run_scene(options);
   const nlohmann::json& s = outcome.summary;
   if (!options.quiet) {
@@ -152,8 +163,10 @@ CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare,
 }
 
 int compare_command(ipsph::CompareOptions options, const ipsph::SizeLimits& limits) {
-  check_input(options.scene_path, options.overrides, options.out_dir, limits);
-  options.threads = choose_threads(options.threads);
+  const double fluid = check_input(options.scene_path, options.overrides, options.out_dir, limits).fluid;
+  // Refined runs are larger than the scene: there the size does not decide.
+  const bool refined = !options.resolutions.empty() || !options.spacings.empty();
+  options.threads = choose_threads(options.threads, refined ? 0.0 : fluid);
   return ipsph::run_compare(options);
 }
 

@@ -114,6 +114,15 @@ int default_thread_count(std::string& why, double sample_seconds) {
   return threads;
 }
 
+int threads_for_size(double fluid_particles, std::string& why) {
+  if (!(fluid_particles > 0) || fluid_particles >= one_thread_below_particles) return -1;
+  char text[120];
+  std::snprintf(text, sizeof text, "size: %.0f fluid particles, below %.0f: one thread", fluid_particles,
+                one_thread_below_particles);
+  why = text;
+  return 1;
+}
+
 void note_thread_choice(const std::string& why) { recorded_choice() = why; }
 const std::string& thread_choice() { return recorded_choice(); }
 

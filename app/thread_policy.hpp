@@ -48,6 +48,15 @@ std::optional<CpuTicks> parse_cpu_ticks(const std::string& proc_stat_text);
 /// least 1 and at most `cores`.
 int threads_for_load(int cores, double busy_elsewhere);
 
+/// Below this many fluid particles the default is one thread, whatever the load: a second one
+/// made the 800-particle dam break slower on an idle 2-core machine (IP 1.08x, WCSPH 1.35x,
+/// DFSPH 1.6x the one-thread time), was level at 3 200 (IP) and faster from there
+/// (docs/performance.md, "Threads").
+inline constexpr double one_thread_below_particles = 2000;
+/// The default for a scene of `fluid_particles` (0: not known), or -1 where the scene's size
+/// does not decide it (then default_thread_count does). `why` receives the reason.
+int threads_for_size(double fluid_particles, std::string& why);
+
 /// The default thread count when neither --threads nor OMP_NUM_THREADS says: threads_for_load
 /// over the cores of the affinity mask, with the busy cores sampled from /proc/stat over
 /// `sample_seconds` while this process sleeps. `why` receives how it was chosen.

@@ -91,6 +91,29 @@ TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
   EXPECT_GT(summary.at("peak_memory_mib").get<double>(), 1.0);
 }
 
+/// Without --threads or OMP_NUM_THREADS, a scene below ipsph::one_thread_below_particles fluid
+/// particles runs on one thread and skips the load sample; a larger one follows the load.
+TEST(ThreadPolicy, ASmallSceneRunsOnOneThreadByDefault) {
+  ipsph::testing_support::TempFolder folder;
+  const auto summary_of = [&](const std::string& name, const std::string& spacing) {
+    const fs::path out = folder.path() / name;
+    const std::string log = run_ipsph(
+        "-u OMP_NUM_THREADS",
+        "run scenes/dam_break_2d.json --solver wcsph --end-time 1e-5 --no-frames --quiet"
+        " --set particle_spacing=" + spacing + " --out '" + out.string() + "'");
+    return std::make_pair(nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json")), log);
+  };
+  const auto [small, small_log] = summary_of("small", "0.0028575");  // 800 fluid particles
+  EXPECT_EQ(small.at("threads"), 1) << small_log;
+  EXPECT_EQ(small.at("thread_choice"), "size: 800 fluid particles, below 2000: one thread");
+  const auto [large, large_log] = summary_of("large", "0.00142875");  // 3 200
+  EXPECT_EQ(large.at("thread_choice").get<std::string>().rfind("load: ", 0), 0u) << large_log;
+  std::string why;
+  EXPECT_EQ(ipsph::threads_for_size(1999, why), 1);
+  EXPECT_EQ(ipsph::threads_for_size(2000, why), -1);
+  EXPECT_EQ(ipsph::threads_for_size(0, why), -1);  // size unknown: the load decides
+}
+
 TEST(ThreadPolicy, ProcStatBusyTicksLeaveOutNicedAndIdleWork) {
   // user nice system idle iowait irq softirq steal guest guest_nice
   const auto ticks = ipsph::parse_cpu_ticks("cpu  100 50 20 1000 7 3 2 1 0 0");
