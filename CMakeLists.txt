@@ -85,7 +85,7 @@ ipsph_module(ipsph_common DIRS common DEPENDS Eigen3::Eigen)
 ipsph_module(ipsph_sph DIRS sph DEPENDS Eigen3::Eigen OpenMP::OpenMP_CXX)
 ipsph_module(ipsph_energy DIRS energy DEPENDS ipsph_sph ipsph_common)
 ipsph_module(ipsph_optim DIRS optim DEPENDS ipsph_common CHOLMOD::CHOLMOD ${IPSPH_NLOPT_TARGET}
-             OpenMP::OpenMP_CXX HYPRE::HYPRE)
+             OpenMP::OpenMP_CXX HYPRE::HYPRE ${CMAKE_DL_LIBS})
 ipsph_module(ipsph_scenes DIRS scenes DEPENDS ipsph_sph nlohmann_json::nlohmann_json)
 ipsph_module(ipsph_solvers DIRS solvers DEPENDS ipsph_energy ipsph_optim ipsph_scenes ipsph_sph)
 ipsph_module(ipsph_app DIRS app DEPENDS ipsph_solvers ipsph_scenes nlohmann_json::nlohmann_json)

@@ -5,7 +5,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
+#include "app/checkpoint.hpp"
 #include "app/cli_checks.hpp"
 #include "app/compare.hpp"
 #include "app/compare_solvers.hpp"
@@ -45,10 +47,10 @@ void add_limit_options(CLI::App* command, ipsph::SizeLimits& limits) {
 
 
 /// The thread count of a command: --threads if given, else OMP_NUM_THREADS's (0: left to
-/// libgomp), else one for a scene of fewer than ipsph::one_thread_below_particles fluid
-/// particles (0: size unknown), else the cores other processes leave free
+/// libgomp), else one for a scene below ipsph::one_thread_below_pairs neighbour pairs (`size`:
+/// the scene's estimate, null if not known), else the cores other processes leave free
 /// (app/thread_policy.hpp).
-int choose_threads(int requested, double fluid_particles = 0) {
+int choose_threads(int requested, const ipsph::SizeEstimate* size = nullptr) {
   if (requested > 0) {
     ipsph::note_thread_choice("--threads");
     return requested;
@@ -58,7 +60,7 @@ int choose_threads(int requested, double fluid_particles = 0) {
     return 0;
   }
   std::string why;
-  const int by_size = ipsph::threads_for_size(fluid_particles, why);
+  const int by_size = size ? ipsph::threads_for_size(*size, why) : -1;
   if (by_size > 0) {
     ipsph::note_thread_choice(why);
     return by_size;
@@ -68,13 +70,25 @@ int choose_threads(int requested, double fluid_particles = 0) {
   return threads;
 }
 
+/// The size of the scene a checkpoint in `out_dir` resumes (none if it cannot be read: the run
+/// itself then says why).
+std::optional<ipsph::SizeEstimate> resumed_size(const std::string& out_dir) {
+  try {
+    const nlohmann::json state = ipsph::read_checkpoint(out_dir);
+    const ipsph::RunOptions saved = ipsph::options_from_json(state.at("options"), ipsph::RunOptions{});
+    return ipsph::estimate_size(ipsph::load_scene(saved.scene_path, saved.overrides));
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
 int run_command(ipsph::RunOptions options, const ipsph::SizeLimits& limits) {
   // A resumed run's scene and options are the checkpoint's, checked when it was started.
-  // A resumed run's size is not looked at here: its thread count follows the load.
-  const double fluid = options.resume
-                           ? 0.0
-                           : check_input(options.scene_path, options.overrides, options.out_dir, limits).fluid;
-  options.threads = choose_threads(options.threads, fluid);  // after the checks: bad input exits at once
+  const std::optional<ipsph::SizeEstimate> size =
+      options.resume ? resumed_size(options.out_dir)
+                     : check_input(options.scene_path, options.overrides, options.out_dir, limits);
+  options.threads = choose_threads(options.threads, size ? &*size : nullptr);  // after the checks
+  // (bad input exits at once)
   const ipsph::RunOutcome outcome = ipsph::run_scene(options);
   const nlohmann::json& s = outcome.summary;
   if (!options.quiet) {
@@ -163,10 +177,10 @@ CLI::App* add_compare_command(CLI::App& app, ipsph::CompareOptions& compare,
 }
 
 int compare_command(ipsph::CompareOptions options, const ipsph::SizeLimits& limits) {
-  const double fluid = check_input(options.scene_path, options.overrides, options.out_dir, limits).fluid;
+  const ipsph::SizeEstimate size = check_input(options.scene_path, options.overrides, options.out_dir, limits);
   // Refined runs are larger than the scene: there the size does not decide.
   const bool refined = !options.resolutions.empty() || !options.spacings.empty();
-  options.threads = choose_threads(options.threads, refined ? 0.0 : fluid);
+  options.threads = choose_threads(options.threads, refined ? nullptr : &size);
   return ipsph::run_compare(options);
 }
 

@@ -114,11 +114,12 @@ int default_thread_count(std::string& why, double sample_seconds) {
   return threads;
 }
 
-int threads_for_size(double fluid_particles, std::string& why) {
-  if (!(fluid_particles > 0) || fluid_particles >= one_thread_below_particles) return -1;
-  char text[120];
-  std::snprintf(text, sizeof text, "size: %.0f fluid particles, below %.0f: one thread", fluid_particles,
-                one_thread_below_particles);
+int threads_for_size(const SizeEstimate& size, std::string& why) {
+  const double pairs = size.neighbour_pairs;
+  if (!(pairs > 0) || pairs >= one_thread_below_pairs) return -1;
+  char text[160];
+  std::snprintf(text, sizeof text, "size: %.0f fluid particles, %.0f neighbour pairs, below %.0f: one thread",
+                size.fluid, pairs, one_thread_below_pairs);
   why = text;
   return 1;
 }

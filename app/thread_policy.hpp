@@ -12,6 +12,8 @@
 #include <optional>
 #include <string>
 
+#include "scenes/scene_size.hpp"
+
 namespace ipsph {
 
 /// libgomp reads OMP_WAIT_POLICY, GOMP_SPINCOUNT and OMP_THREAD_LIMIT, and glibc's malloc reads
@@ -48,14 +50,17 @@ std::optional<CpuTicks> parse_cpu_ticks(const std::string& proc_stat_text);
 /// least 1 and at most `cores`.
 int threads_for_load(int cores, double busy_elsewhere);
 
-/// Below this many fluid particles the default is one thread, whatever the load: a second one
-/// made the 800-particle dam break slower on an idle 2-core machine (IP 1.08x, WCSPH 1.35x,
-/// DFSPH 1.6x the one-thread time), was level at 3 200 (IP) and faster from there
-/// (docs/performance.md, "Threads").
-inline constexpr double one_thread_below_particles = 2000;
-/// The default for a scene of `fluid_particles` (0: not known), or -1 where the scene's size
-/// does not decide it (then default_thread_count does). `why` receives the reason.
-int threads_for_size(double fluid_particles, std::string& why);
+/// Below this many neighbour pairs (the scene size estimate's, fluid and boundary samples) the
+/// default is one thread, whatever the load. A second thread made the 2D dam break slower at 800
+/// particles (19 000 pairs: IP 1.08x, WCSPH 1.35x, DFSPH 1.34x the one-thread time on an idle
+/// 2-core machine), was level for IP at 3 200 (57 000 pairs) and faster for WCSPH there, and
+/// faster for IP and WCSPH on the 1 024-particle 3D dam break (510 000 pairs, its walls
+/// dense with samples) (docs/performance.md, "Threads").
+inline constexpr double one_thread_below_pairs = 30000;
+/// The default for a scene of the given size estimate, or -1 where the size does not decide
+/// (then default_thread_count does; also for an estimate of nothing, size unknown). `why`
+/// receives the reason.
+int threads_for_size(const SizeEstimate& size, std::string& why);
 
 /// The default thread count when neither --threads nor OMP_NUM_THREADS says: threads_for_load
 /// over the cores of the affinity mask, with the busy cores sampled from /proc/stat over

@@ -7,19 +7,24 @@
 // costs about 1.25 us in libgomp: the team's set-up, and a FUTEX_WAKE system call at its end
 // barrier, made whether or not anyone waits. Measured by strace on the real-water dam break
 // (800 particles, one thread): 122 000 futex calls in 100 steps, 96 % of them from
-// cholmod_super_numeric. That is about 14 % of the run's wall time (docs/performance.md).
+// cholmod_super_numeric: 12-16 % of that run's wall time (docs/performance.md).
 //
 // This file defines GOMP_parallel in the program itself, so the dynamic linker binds the
 // calls of CHOLMOD and the BLAS to it (the executable comes first in the lookup order), and
-// so do the program's own regions, compiled with GCC. It forwards to the next definition,
-// libgomp's, except where an InlineParallelRegions scope is alive on the calling thread.
-// There it calls the region's body directly. The body then runs as the initial thread
-// outside any region: omp_get_num_threads() is 1 and omp_get_thread_num() is 0, so a static
-// loop takes the whole range, and worksharing constructs, barriers and criticals bind to the
-// initial thread's implicit team of one. That is what a team of one computes, in the same
-// order.
+// so do the program's own regions when GCC compiles them. It forwards to the next definition:
+// libgomp's, or in the clang build libomp's GOMP compatibility entry, which the libraries
+// would have bound to before. The exception is a thread where an InlineParallelRegions scope
+// is alive and that is not a thread of a team of several (omp_get_num_threads() == 1). There
+// the region's body is called directly: omp_get_num_threads() is 1 and omp_get_thread_num()
+// is 0 inside it, so a static loop takes the whole range, and worksharing constructs,
+// barriers and criticals bind to the enclosing team of one. That is what a team of one
+// computes, in the same order. (CHOLMOD and OpenBLAS import only GOMP_parallel and omp_*
+// queries from the runtime.)
 
 #include <dlfcn.h>
+#include <omp.h>
+
+#include <cstdio>
 
 namespace {
 
@@ -32,6 +37,9 @@ ParallelFunction next_parallel() {
   static const ParallelFunction next = [] {
     void* symbol = dlvsym(RTLD_NEXT, "GOMP_parallel", "GOMP_4.0");
     if (!symbol) symbol = dlsym(RTLD_NEXT, "GOMP_parallel");
+    if (!symbol)
+      std::fprintf(stderr, "ipsph: no OpenMP runtime defines GOMP_parallel after the program: "
+                           "every parallel region runs on one thread\n");
     return reinterpret_cast<ParallelFunction>(symbol);
   }();
   return next;
@@ -52,7 +60,12 @@ extern "C" void GOMP_parallel(void (*body)(void*), void* data, unsigned threads,
 
 namespace ipsph {
 
-InlineParallelRegions::InlineParallelRegions() : previous_(inline_now) { inline_now = true; }
+InlineParallelRegions::InlineParallelRegions() : previous_(inline_now) {
+  // Only outside a team of several threads: in one, a body run directly would see the outer
+  // team's thread count and number and do only its share of a loop (libgomp would have made
+  // the nested region a team of one).
+  if (omp_get_num_threads() == 1) inline_now = true;
+}
 
 InlineParallelRegions::~InlineParallelRegions() { inline_now = previous_; }
 

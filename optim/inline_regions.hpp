@@ -7,7 +7,8 @@ namespace ipsph {
 /// While one is alive on a thread, every GOMP_parallel call made on that thread (CHOLMOD's,
 /// the BLAS's, this program's) runs the region's body directly on it. Only for scopes where
 /// each region would get a team of one: there the result is the same, without the team's
-/// set-up and the futex wake-up that libgomp makes at the end of every region.
+/// set-up and the futex wake-up that libgomp makes at the end of every region. Opened on a
+/// thread of a team of several, it does nothing (regions go to libgomp as before).
 class InlineParallelRegions {
  public:
   InlineParallelRegions();

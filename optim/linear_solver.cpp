@@ -43,7 +43,7 @@ namespace {
 ///
 /// Inside it the regions also run inline, without a team (optim/inline_regions.hpp): each
 /// would be a team of one, and libgomp's set-up and end-of-region futex call for those cost
-/// about 14 % of the 800-particle run (docs/performance.md, "Direct path").
+/// 12-16 % of the 800-particle run's time (docs/performance.md, "Direct path").
 class SerialBelow {
  public:
   SerialBelow(int size, int threshold)

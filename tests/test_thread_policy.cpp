@@ -91,27 +91,40 @@ TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
   EXPECT_GT(summary.at("peak_memory_mib").get<double>(), 1.0);
 }
 
-/// Without --threads or OMP_NUM_THREADS, a scene below ipsph::one_thread_below_particles fluid
-/// particles runs on one thread and skips the load sample; a larger one follows the load.
+/// Without --threads or OMP_NUM_THREADS, a scene below ipsph::one_thread_below_pairs neighbour
+/// pairs runs on one thread and skips the load sample, resumed or not; a larger one follows the
+/// load.
 TEST(ThreadPolicy, ASmallSceneRunsOnOneThreadByDefault) {
   ipsph::testing_support::TempFolder folder;
-  const auto summary_of = [&](const std::string& name, const std::string& spacing) {
-    const fs::path out = folder.path() / name;
-    const std::string log = run_ipsph(
-        "-u OMP_NUM_THREADS",
-        "run scenes/dam_break_2d.json --solver wcsph --end-time 1e-5 --no-frames --quiet"
-        " --set particle_spacing=" + spacing + " --out '" + out.string() + "'");
+  const auto summary_of = [&](const fs::path& out, const std::string& arguments) {
+    const std::string log = run_ipsph("-u OMP_NUM_THREADS", arguments + " --quiet --out '" + out.string() + "'");
     return std::make_pair(nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json")), log);
   };
-  const auto [small, small_log] = summary_of("small", "0.0028575");  // 800 fluid particles
-  EXPECT_EQ(small.at("threads"), 1) << small_log;
-  EXPECT_EQ(small.at("thread_choice"), "size: 800 fluid particles, below 2000: one thread");
-  const auto [large, large_log] = summary_of("large", "0.00142875");  // 3 200
-  EXPECT_EQ(large.at("thread_choice").get<std::string>().rfind("load: ", 0), 0u) << large_log;
-  std::string why;
-  EXPECT_EQ(ipsph::threads_for_size(1999, why), 1);
-  EXPECT_EQ(ipsph::threads_for_size(2000, why), -1);
-  EXPECT_EQ(ipsph::threads_for_size(0, why), -1);  // size unknown: the load decides
+  const std::string run = "run scenes/dam_break_2d.json --solver wcsph --no-frames --set particle_spacing=";
+  const auto expect_size_rule = [](const nlohmann::json& summary, const std::string& log) {
+    EXPECT_EQ(summary.at("threads"), 1) << log;
+    const std::string why = summary.at("thread_choice");
+    EXPECT_EQ(why.rfind("size: 800 fluid particles, ", 0), 0u) << why;
+    EXPECT_NE(why.find(" neighbour pairs, below 30000: one thread"), std::string::npos) << why;
+  };
+  const fs::path small_out = folder.path() / "small";
+  const auto [small, small_log] =  // 800 fluid particles, about 19 000 pairs
+      summary_of(small_out, run + "0.0028575 --end-time 2e-5 --checkpoint-every 1e-5");
+  expect_size_rule(small, small_log);
+  const auto [resumed, resumed_log] = summary_of(small_out, "run --resume '" + small_out.string() + "'");
+  EXPECT_TRUE(resumed.contains("resumed_from_time")) << resumed_log;  // the resumed run's summary
+  expect_size_rule(resumed, resumed_log);
+  const auto [large, large_log] = summary_of(folder.path() / "large", run + "0.00142875 --end-time 1e-5");  // 3 200
+  const std::string why = large.at("thread_choice");
+  EXPECT_TRUE(why.rfind("load: ", 0) == 0 || why.rfind("all ", 0) == 0) << why << large_log;
+  ipsph::SizeEstimate size;
+  std::string reason;
+  size.neighbour_pairs = 29999;
+  EXPECT_EQ(ipsph::threads_for_size(size, reason), 1);
+  size.neighbour_pairs = 30000;
+  EXPECT_EQ(ipsph::threads_for_size(size, reason), -1);
+  size.neighbour_pairs = 0;  // size unknown: the load decides
+  EXPECT_EQ(ipsph::threads_for_size(size, reason), -1);
 }
 
 TEST(ThreadPolicy, ProcStatBusyTicksLeaveOutNicedAndIdleWork) {
@@ -184,6 +197,16 @@ TEST(ThreadPolicy, CholeskyStartsNoThreadsBeyondTheRunsCount) {
   omp_set_num_threads(saved);
 }
 
+/// Restores the OpenMP settings a test changes.
+struct OmpSettings {
+  int threads = omp_get_max_threads(), levels = omp_get_max_active_levels(), dynamic = omp_get_dynamic();
+  ~OmpSettings() {
+    omp_set_num_threads(threads);
+    omp_set_max_active_levels(levels);
+    omp_set_dynamic(dynamic);
+  }
+};
+
 /// The program's GOMP_parallel (optim/inline_regions.cpp) runs a region inline inside the scope:
 /// a team of one, without libgomp; outside it, libgomp runs the region as asked. (GCC builds:
 /// a region of this file compiled by clang calls libomp instead.)
@@ -192,6 +215,9 @@ TEST(InlineRegions, ARegionInsideTheScopeRunsOnTheCallingThread) {
   GTEST_SKIP() << "clang compiles this program's regions for libomp (__kmpc_fork_call), not "
                   "GOMP_parallel: only CHOLMOD's and the BLAS's regions go through it there";
 #endif
+  const OmpSettings saved;
+  omp_set_dynamic(0);
+  omp_set_max_active_levels(1);
   const long before = ipsph::InlineParallelRegions::count();
   int threads = 0, in_parallel = -1, level = -1;
   {
@@ -222,7 +248,7 @@ TEST(InlineRegions, ARegionInsideTheScopeRunsOnTheCallingThread) {
 /// (the count grows; it stays put if the dynamic linker bound CHOLMOD to libgomp instead),
 /// and the factor is bitwise the one libgomp's teams of one give.
 TEST(InlineRegions, CholmodsRegionsRunInlineInAOneThreadFactorization) {
-  const int saved = omp_get_max_threads(), levels = omp_get_max_active_levels();
+  const OmpSettings saved;
   omp_set_num_threads(1);
   const Eigen::SparseMatrix<double> A = grid_matrix(120);
   const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), -1.0, 2.0);
@@ -235,7 +261,7 @@ TEST(InlineRegions, CholmodsRegionsRunInlineInAOneThreadFactorization) {
     EXPECT_EQ(llt.info(), Eigen::Success);
     const Eigen::VectorXd x = llt.solve(b);
     regions = ipsph::InlineParallelRegions::count() - before;
-    omp_set_max_active_levels(levels);
+    omp_set_max_active_levels(saved.levels);
     return x;
   };
   long with_libgomp = 0, inline_regions = 0;
@@ -245,14 +271,46 @@ TEST(InlineRegions, CholmodsRegionsRunInlineInAOneThreadFactorization) {
   EXPECT_GT(inline_regions, 100) << "CHOLMOD's regions did not reach the program's GOMP_parallel";
   EXPECT_EQ(teams, inlined);
   EXPECT_LT((A * inlined - b).norm(), 1e-10 * b.norm());
-  // SparseCholesky's one-thread factorizations take that path.
+  // SparseCholesky's one-thread factorizations take that path, and close the scope again.
   const long before = ipsph::InlineParallelRegions::count();
   ipsph::SparseCholesky cholesky;
   ipsph::LinearSolveTimings timings;
-  ASSERT_TRUE(cholesky.factorize(A, timings));
+  EXPECT_TRUE(cholesky.factorize(A, timings));
+  EXPECT_FALSE(ipsph::InlineParallelRegions::active());
   EXPECT_GT(ipsph::InlineParallelRegions::count(), before + 100);
   EXPECT_LT((cholesky.solve(b) - inlined).norm(), 1e-12 * inlined.norm());
-  omp_set_num_threads(saved);
+}
+
+/// Called by each thread of a team of two, a factorization is still right: the scope does not
+/// take effect there (a region body run inline would see the outer team and do half a loop).
+TEST(InlineRegions, AFactorizationInsideATeamOfTwoIsRight) {
+  const OmpSettings saved;
+  omp_set_dynamic(0);
+  omp_set_max_active_levels(1);
+  const Eigen::SparseMatrix<double> A = grid_matrix(120);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), -1.0, 2.0);
+  double residual[2] = {1, 1};
+  bool factorized[2] = {false, false}, scoped[2] = {true, true};
+  int team = 0;
+#pragma omp parallel num_threads(2)
+  {
+    const int me = omp_get_thread_num();
+#pragma omp single
+    team = omp_get_num_threads();
+    {
+      const ipsph::InlineParallelRegions scope;
+      scoped[me] = ipsph::InlineParallelRegions::active();
+    }
+    ipsph::SparseCholesky cholesky;
+    ipsph::LinearSolveTimings timings;
+    factorized[me] = cholesky.factorize(A, timings);
+    if (factorized[me]) residual[me] = (A * cholesky.solve(b) - b).norm() / b.norm();
+  }
+  for (int t = 0; t < team; ++t) {
+    EXPECT_FALSE(scoped[t]) << "thread " << t;
+    EXPECT_TRUE(factorized[t]) << "thread " << t;
+    EXPECT_LT(residual[t], 1e-10) << "thread " << t;
+  }
 }
 
 }  // namespace
