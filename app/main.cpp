@@ -5,9 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
-#include <optional>
 
-#include "app/checkpoint.hpp"
 #include "app/cli_checks.hpp"
 #include "app/compare.hpp"
 #include "app/compare_solvers.hpp"
@@ -70,26 +68,14 @@ int choose_threads(int requested, const ipsph::SizeEstimate* size = nullptr) {
   return threads;
 }
 
-/// The size of the scene a checkpoint in `out_dir` resumes (none if it cannot be read: the run
-/// itself then says why).
-std::optional<ipsph::SizeEstimate> resumed_size(const std::string& out_dir) {
-  try {
-    const nlohmann::json state = ipsph::read_checkpoint(out_dir);
-    const ipsph::RunOptions saved = ipsph::options_from_json(state.at("options"), ipsph::RunOptions{});
-    return ipsph::estimate_size(ipsph::load_scene(saved.scene_path, saved.overrides));
-  } catch (const std::exception&) {
-    return std::nullopt;
-  }
-}
-
 int run_command(ipsph::RunOptions options, const ipsph::SizeLimits& limits) {
   // A resumed run's scene and options are the checkpoint's, checked when it was started.
-  const std::optional<ipsph::SizeEstimate> size =
-      options.resume ? resumed_size(options.out_dir)
-                     : check_input(options.scene_path, options.overrides, options.out_dir, limits);
-  options.threads = choose_threads(options.threads, size ? &*size : nullptr);  // after the checks
-  // (bad input exits at once)
-  const ipsph::RunOutcome outcome = ipsph::run_scene(options);
+  if (!options.resume) check_input(options.scene_path, options.overrides, options.out_dir, limits);
+  ipsph::PreparedRun prepared = ipsph::prepare_run(options);  // a resume reads its checkpoint here
+  const ipsph::SizeEstimate size = ipsph::estimate_size(prepared.scene);
+  prepared.options.threads = choose_threads(options.threads, &size);  // after the checks: bad
+  // input exits at once
+  const ipsph::RunOutcome outcome = ipsph::run_prepared(prepared);
   const nlohmann::json& s = outcome.summary;
   if (!options.quiet) {
     std::printf("%s  solver %s  %dD  %d particles  %ld steps  %.3f s simulated  %.2f s wall\n",

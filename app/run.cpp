@@ -451,18 +451,23 @@ RunOutcome run_dim(const Scene& scene, const RunOptions& options, const nlohmann
 
 }  // namespace
 
-RunOutcome run_scene(const RunOptions& given) {
-  RunOptions options = given;
-  nlohmann::json state;
-  if (options.resume) {
-    state = read_checkpoint(options.out_dir);
-    options = options_from_json(state.at("options"), options);
+PreparedRun prepare_run(const RunOptions& given) {
+  PreparedRun run{given, Scene{}, nlohmann::json()};
+  if (run.options.resume) {
+    run.state = read_checkpoint(run.options.out_dir);
+    run.options = options_from_json(run.state.at("options"), run.options);
   }
-  Scene scene = load_scene(options.scene_path, options.overrides);
-  if (options.threads > 0) omp_set_num_threads(options.threads);
-  const nlohmann::json* restart = options.resume ? &state : nullptr;
-  if (scene.dimension == 2) return run_dim<2>(scene, options, restart);
-  return run_dim<3>(scene, options, restart);
+  run.scene = load_scene(run.options.scene_path, run.options.overrides);
+  return run;
 }
+
+RunOutcome run_prepared(const PreparedRun& run) {
+  if (run.options.threads > 0) omp_set_num_threads(run.options.threads);
+  const nlohmann::json* restart = run.options.resume ? &run.state : nullptr;
+  if (run.scene.dimension == 2) return run_dim<2>(run.scene, run.options, restart);
+  return run_dim<3>(run.scene, run.options, restart);
+}
+
+RunOutcome run_scene(const RunOptions& options) { return run_prepared(prepare_run(options)); }
 
 }  // namespace ipsph

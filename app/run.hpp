@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "scenes/scene.hpp"
+
 namespace ipsph {
 
 struct RunOptions {
@@ -52,6 +54,17 @@ struct RunOutcome {
 /// returns exit_failed, SIGINT / SIGTERM return exit_interrupted + the signal with status
 /// "interrupted".
 RunOutcome run_scene(const RunOptions& options);
+
+/// A run ready to start: its options (a resumed run's from its checkpoint, read once), scene
+/// and saved state (empty unless resuming). run_scene(o) is run_prepared(prepare_run(o)); the
+/// split lets a caller look at the scene first (main chooses the thread count from its size).
+struct PreparedRun {
+  RunOptions options;
+  Scene scene;
+  nlohmann::json state;
+};
+PreparedRun prepare_run(const RunOptions& options);
+RunOutcome run_prepared(const PreparedRun& run);
 
 /// Name of the BLAS library this process loaded (read from /proc/self/maps).
 std::string loaded_blas();
