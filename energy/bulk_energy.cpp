@@ -188,28 +188,37 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> BulkEnergy<Dim>::volume_ratio_rows(
     start[r + 1] = start[r] + Dim * state.sample_neighbors.count(samples[r - fluid_rows]);
   R.resizeNonZeros(start[rows]);
   for (int r = 0; r <= rows; ++r) R.outerIndexPtr()[r] = start[r];
-#pragma omp parallel for schedule(static)
-  for (int r = 0; r < fluid_rows; ++r) {
-    const int i = particles[r];
-    const double rho = state.density[i];
-    const double factor = rho0 / (rho * rho);
-    Vec<Dim> self = Vec<Dim>::Zero();
-    state.fluid_neighbors.for_each(i, [&](int j) { self += m * kernel.gradient(x.col(i) - x.col(j)); });
-    if (state.has_boundary()) {
-      state.boundary_neighbors.for_each(i, [&](int b) {
-        self += rho0 * world.boundary.volume[b] * kernel.gradient(x.col(i) - state.boundary().position.col(b));
+#pragma omp parallel
+  {
+    std::vector<Vec<Dim>> pair_gradient;  // grad W(x_i - x_j) over i's fluid neighbours
+#pragma omp for schedule(static)
+    for (int r = 0; r < fluid_rows; ++r) {
+      const int i = particles[r];
+      const double rho = state.density[i];
+      const double factor = rho0 / (rho * rho);
+      pair_gradient.clear();
+      Vec<Dim> self = Vec<Dim>::Zero();
+      state.fluid_neighbors.for_each(i, [&](int j) {
+        pair_gradient.push_back(kernel.gradient(x.col(i) - x.col(j)));
+        self += m * pair_gradient.back();
       });
-    }
-    int k = start[r];
-    bool placed = false;
-    state.fluid_neighbors.for_each(i, [&](int j) {
-      if (!placed && j > i) {
-        put_entry<Dim>(R, k, i, -factor * self);
-        placed = true;
+      if (state.has_boundary()) {
+        state.boundary_neighbors.for_each(i, [&](int b) {
+          self += rho0 * world.boundary.volume[b] * kernel.gradient(x.col(i) - state.boundary().position.col(b));
+        });
       }
-      put_entry<Dim>(R, k, j, factor * m * kernel.gradient(x.col(i) - x.col(j)));
-    });
-    if (!placed) put_entry<Dim>(R, k, i, -factor * self);
+      int k = start[r];
+      bool placed = false;
+      int n = 0;
+      state.fluid_neighbors.for_each(i, [&](int j) {
+        if (!placed && j > i) {
+          put_entry<Dim>(R, k, i, -factor * self);
+          placed = true;
+        }
+        put_entry<Dim>(R, k, j, factor * m * pair_gradient[n++]);
+      });
+      if (!placed) put_entry<Dim>(R, k, i, -factor * self);
+    }
   }
   // Sample rows: dJ_b/dx_k = -(rho0 / rho_b^2) m grad W(x_k - x_b).
 #pragma omp parallel for schedule(static)

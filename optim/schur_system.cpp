@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cassert>
 #include <stdexcept>
 
 namespace ipsph {
@@ -118,22 +119,37 @@ void build_s_structure(const RowMatrix& RB, int size, const std::vector<char>& c
   const int m = static_cast<int>(RB.rows());
   const int* outer = RB.outerIndexPtr();
   const int* inner = RB.innerIndexPtr();
-  std::vector<int> marker(m, -1), start(m + 1, 0), rows;
-  rows.reserve(static_cast<size_t>(S.nonZeros()) + m);
+  // Every visit writes its row and advances the cursor only for a row new to column l: about
+  // two visits in three repeat a row, unpredictably, and a branch there cost more than the
+  // write (the buffer holds all visits: the diagonal plus sum over row l's nodes of their
+  // rows).
+  size_t visits = static_cast<size_t>(m);
+  for (int l = 0; l < m; ++l)
+    if (carried[l])
+      for (int q = outer[l]; q < outer[l + 1]; q += size) {
+        const int node = inner[q] / size;
+        visits += static_cast<size_t>(pattern.node_start[node + 1] - pattern.node_start[node]);
+      }
+  std::vector<int> marker(m, -1), start(m + 1, 0), rows(visits);
+  const int* node_row = pattern.node_row.data();
+  int* out = rows.data();
+  long count = 0;
   for (int l = 0; l < m; ++l) {
-    rows.push_back(l);
+    out[count++] = l;
     marker[l] = l;
     if (carried[l])
       for (int q = outer[l]; q < outer[l + 1]; q += size) {
         const int node = inner[q] / size;
         for (int t = pattern.node_start[node]; t < pattern.node_start[node + 1]; ++t) {
-          const int k = pattern.node_row[t];
-          if (marker[k] != l) marker[k] = l, rows.push_back(k);
+          const int k = node_row[t];
+          out[count] = k;
+          count += marker[k] != l;
+          marker[k] = l;
         }
       }
-    start[l + 1] = static_cast<int>(rows.size());
+    start[l + 1] = static_cast<int>(count);
   }
-  const long nnz = static_cast<long>(rows.size());
+  const long nnz = count;
   S.resize(m, m);
   S.resizeNonZeros(nnz);
   std::copy(start.begin(), start.end(), S.outerIndexPtr());
@@ -235,6 +251,9 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
   int* position = pattern.position.data();
   const int* rows = pattern.node_row.data();
   std::vector<double> v(size);
+  // Row l's first entry among a node's rows: the node's rows are ascending and rows visit
+  // their nodes in that same order, so the carried row l is the next one at each of its nodes.
+  std::vector<int> next_at_node(pattern.node_start.begin(), pattern.node_start.end() - 1);
   for (int l = 0; l < m; ++l) {
     for (int p = s_outer[l]; p < s_outer[l + 1]; ++p) position[s_inner[p]] = p;
     // Row l's entries node by node (columns are sorted: a node's entries are consecutive):
@@ -247,10 +266,11 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
         v[inner[e] % size] = ra[e];
         any = any || ra[e] != 0.0;
       }
+      if (!pattern.carried[l]) continue;  // not among the node's rows
+      int t = next_at_node[node]++;
+      assert(rows[t] == l);
       if (!any) continue;
       const int end = pattern.node_start[node + 1];
-      int t =
-          static_cast<int>(std::lower_bound(rows + pattern.node_start[node], rows + end, l) - rows);
       for (; t < end; ++t) {
         const double* block = rb + pattern.node_offset[t];
         double sum = 0;

@@ -82,35 +82,34 @@ class CellGrid {
   /// Calls f(j) for every source j with |p - x_j| < radius (strict), in no particular order.
   template <class F>
   void for_each_near(const Vec<Dim>& p, F&& f) const {
-    if (sources_ == nullptr || sources_->cols() == 0) return;
     const double r2 = radius_ * radius_;
-    Eigen::Matrix<int64_t, Dim, 1> lo, hi;
-    for (int d = 0; d < Dim; ++d) {
-      const double u = (p[d] - origin_[d]) / radius_;
-      if (!(u > -2.0 && u < static_cast<double>(cells_[d]) + 1.0)) return;  // also NaN
-      // Sources were binned with their own rounding: a pair at distance just below the radius
-      // can sit two rounded cells apart, so widen the range by a relative hair.
-      const double slack = 1e-9 * (1.0 + std::abs(u));
-      lo[d] = std::max<int64_t>(static_cast<int64_t>(std::floor(u - 1.0 - slack)), 0);
-      hi[d] = std::min<int64_t>(static_cast<int64_t>(std::floor(u + 1.0 + slack)), cells_[d] - 1);
-      if (lo[d] > hi[d]) return;
-    }
-    Eigen::Matrix<int64_t, Dim, 1> q = lo;
-    while (true) {
-      const int64_t k = key(q);
-      int begin, end;
-      range(k, begin, end);
+    for_each_cell_near(p, [&](int begin, int end) {
       for (int t = begin; t < end; ++t) {
         const int j = order_[t];
         if ((sources_->col(j) - p).squaredNorm() < r2) f(j);
       }
-      int d = 0;
-      for (; d < Dim; ++d) {
-        if (++q[d] <= hi[d]) break;
-        q[d] = lo[d];
+    });
+  }
+
+  /// Writes to out[used ..], unsorted, every source j != skip with |p - x_j| < radius (the
+  /// sources for_each_near finds), growing `out` as needed, and returns the new used length.
+  /// Branch-free on the distance test: about two candidates in three of the block of cells
+  /// lie outside the radius, unpredictably.
+  size_t append_near(const Vec<Dim>& p, int skip, std::vector<int>& out, size_t used) const {
+    size_t candidates = 0;
+    for_each_cell_near(p, [&](int begin, int end) { candidates += static_cast<size_t>(end - begin); });
+    if (out.size() < used + candidates) out.resize(std::max(2 * out.size(), used + candidates));
+    const double r2 = radius_ * radius_;
+    int* write = out.data() + used;
+    size_t found = 0;
+    for_each_cell_near(p, [&](int begin, int end) {
+      for (int t = begin; t < end; ++t) {
+        const int j = order_[t];
+        write[found] = j;
+        found += static_cast<size_t>(((sources_->col(j) - p).squaredNorm() < r2) & (j != skip));
       }
-      if (d == Dim) break;
-    }
+    });
+    return used + found;
   }
 
   /// Neighbour lists of every column of `queries` among the sources (sorted by index).
@@ -125,15 +124,15 @@ class CellGrid {
 #pragma omp parallel
     {
       std::vector<int>& mine = found[omp_get_thread_num()];
+      size_t used = 0;
 #pragma omp for schedule(static)
       for (int i = 0; i < n; ++i) {
-        const size_t begin = mine.size();
-        for_each_near(queries.col(i), [&](int j) {
-          if (!(exclude_self && j == i)) mine.push_back(j);
-        });
-        std::sort(mine.begin() + begin, mine.end());
-        list.offset[i + 1] = static_cast<int>(mine.size() - begin);
+        const size_t begin = used;
+        used = append_near(queries.col(i), exclude_self ? i : -1, mine, used);
+        std::sort(mine.begin() + static_cast<long>(begin), mine.begin() + static_cast<long>(used));
+        list.offset[i + 1] = static_cast<int>(used - begin);
       }
+      mine.resize(used);
     }
     for (int i = 0; i < n; ++i) list.offset[i + 1] += list.offset[i];
     list.index.reserve(list.offset[n]);
@@ -142,6 +141,35 @@ class CellGrid {
   }
 
  private:
+  /// Calls visit(begin, end) with the range of order_ of every cell within one cell of p's.
+  template <class Visit>
+  void for_each_cell_near(const Vec<Dim>& p, Visit&& visit) const {
+    if (sources_ == nullptr || sources_->cols() == 0) return;
+    Eigen::Matrix<int64_t, Dim, 1> lo, hi;
+    for (int d = 0; d < Dim; ++d) {
+      const double u = (p[d] - origin_[d]) / radius_;
+      if (!(u > -2.0 && u < static_cast<double>(cells_[d]) + 1.0)) return;  // also NaN
+      // Sources were binned with their own rounding: a pair at distance just below the radius
+      // can sit two rounded cells apart, so widen the range by a relative hair.
+      const double slack = 1e-9 * (1.0 + std::abs(u));
+      lo[d] = std::max<int64_t>(static_cast<int64_t>(std::floor(u - 1.0 - slack)), 0);
+      hi[d] = std::min<int64_t>(static_cast<int64_t>(std::floor(u + 1.0 + slack)), cells_[d] - 1);
+      if (lo[d] > hi[d]) return;
+    }
+    Eigen::Matrix<int64_t, Dim, 1> q = lo;
+    while (true) {
+      int begin, end;
+      range(key(q), begin, end);
+      if (begin < end) visit(begin, end);
+      int d = 0;
+      for (; d < Dim; ++d) {
+        if (++q[d] <= hi[d]) break;
+        q[d] = lo[d];
+      }
+      if (d == Dim) break;
+    }
+  }
+
   Eigen::Matrix<int64_t, Dim, 1> coords(const Vec<Dim>& p) const {
     Eigen::Matrix<int64_t, Dim, 1> c;
     for (int d = 0; d < Dim; ++d) {
