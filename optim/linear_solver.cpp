@@ -121,7 +121,7 @@ double SparseCholesky::analyse() {
   cholmod_common& c = llt_.cholmod();
   c.nmethods = 1;
   c.method[0].ordering = CHOLMOD_NATURAL;  // permuted_ is already in the fill-reducing order
-  c.postorder = 1;
+  c.postorder = 0;
   llt_.analyzePattern(permuted_);
   // A failed analysis leaves no factor: factorizing then dereferences null (a 3D full-KKT
   // system of 10^5 particles overflowed CHOLMOD's 32-bit sizes: "problem too large").
