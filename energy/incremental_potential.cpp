@@ -40,6 +40,11 @@ IncrementalPotential<Dim>::IncrementalPotential(const World<Dim>& world,
         std::make_unique<BarrierEnergy<Dim>>(c, barrier_distance_, settings.barrier_stiffness, mass), true));
   state_.set_skin(settings.neighbor_skin * world.support_radius());
   probe_.set_skin(settings.neighbor_skin * world.support_radius());
+  if (settings.neighbor_skin == 0 && settings.search_skin > 0) {
+    auto candidates = std::make_shared<NeighborCandidates<Dim>>();
+    state_.share_candidates(candidates, settings.search_skin * world.support_radius());
+    probe_.share_candidates(candidates, settings.search_skin * world.support_radius());
+  }
 }
 
 template <int Dim>

@@ -27,6 +27,9 @@ struct PotentialSettings {
   double barrier_stiffness = 0;     // kappa_b (0: mass / h^2, set each step)
   bool monotone_active_set = true;  // bulk rows, once in a step's Hessian, stay for the step
   double neighbor_skin = 0;         // Verlet skin as a fraction of r_s (0: exact lists)
+  // With exact lists: the skin of the neighbour candidates the potential's states share, as a
+  // fraction of r_s (0: a search at every evaluation point). The lists are the same.
+  double search_skin = 0.1;
   bool linearized_bulk = false;     // the bulk term linearized about x^n (LinearizedBulkEnergy)
 };
 

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "sph/density.hpp"
@@ -11,6 +12,17 @@
 #include "sph/world.hpp"
 
 namespace ipsph {
+
+/// Neighbour candidates within r_s + skin of the positions they were searched at, shared by
+/// the states of one potential. While no particle has moved half the skin from there, every
+/// pair within r_s is among them: a state's exact lists are the candidates filtered by
+/// distance (filter_within, the same lists as a fresh search, bit for bit), without a search.
+template <int Dim>
+struct NeighborCandidates {
+  Points<Dim> searched_at;
+  NeighborList fluid, boundary;
+  bool valid = false;
+};
 
 template <int Dim>
 class ParticleState {
@@ -30,6 +42,12 @@ class ParticleState {
       world_->boundary_at(time, moving_boundary_);
       boundary_radius_ = -1;  // the samples moved: rebuild their grid and lists
       lists_valid_ = false;
+    }
+    if (skin_ == 0 && candidates_ && !moving) {
+      lists_from_candidates(x);
+      refresh_densities(start);
+      valid = true;
+      return;
     }
     bool rebuild = !lists_valid_ || built_at_.cols() != x.cols();
     if (!rebuild) {
@@ -76,6 +94,12 @@ class ParticleState {
     lists_valid_ = false;
   }
   double skin() const { return skin_; }
+  /// Exact lists (skin 0) taken from candidates shared with other states, searched again with a
+  /// radius of r_s + search_skin (metres) when a particle has moved half of search_skin.
+  void share_candidates(std::shared_ptr<NeighborCandidates<Dim>> candidates, double search_skin) {
+    candidates_ = std::move(candidates);
+    search_skin_ = search_skin;
+  }
 
   bool has_boundary() const { return world_->boundary.size() > 0; }
   /// Boundary samples where they are at `time` (moved with their colliders).
@@ -91,9 +115,40 @@ class ParticleState {
   bool valid = false;
   double time = 0;               // the time the colliders are evaluated at (t^{n+1})
   double neighbor_seconds = 0;   // accumulated cost of update()
-  long rebuilds = 0;             // neighbour-list builds
+  long rebuilds = 0;             // neighbour searches (cell-grid queries) made by this state
 
  private:
+  /// fluid_neighbors and boundary_neighbors at x from the shared candidates (searched again
+  /// at x first when they no longer cover every pair within r_s).
+  void lists_from_candidates(const Points<Dim>& x) {
+    NeighborCandidates<Dim>& c = *candidates_;
+    bool search = !c.valid || c.searched_at.cols() != x.cols();
+    if (!search) {
+      // Half the skin each, less a margin for the rounding of the distances compared.
+      const double limit = 0.2025 * search_skin_ * search_skin_;
+      search = (x - c.searched_at).colwise().squaredNorm().maxCoeff() >= limit;
+    }
+    const double support = world_->support_radius();
+    if (search) {
+      const double radius = support + search_skin_;
+      grid_.build(x, radius);
+      c.fluid = grid_.query(x, true);
+      if (has_boundary()) {
+        if (boundary_radius_ != radius) boundary_grid_.build(boundary().position, radius);
+        boundary_radius_ = radius;
+        c.boundary = boundary_grid_.query(x, false);
+      }
+      c.searched_at = x;
+      c.valid = true;
+      ++rebuilds;
+    }
+    fluid_neighbors = filter_within<Dim>(c.fluid, x, x, support);
+    if (has_boundary()) {
+      boundary_neighbors = filter_within<Dim>(c.boundary, x, boundary().position, support);
+      transpose_boundary_lists();
+    }
+  }
+
   /// Densities of the fluid and the samples at `position` on the current lists; the time
   /// since `start` goes to neighbor_seconds.
   void refresh_densities(std::chrono::steady_clock::time_point start) {
@@ -151,6 +206,8 @@ class ParticleState {
   const World<Dim>* world_;
   CellGrid<Dim> grid_, boundary_grid_;
   double skin_ = 0, boundary_radius_ = -1;
+  std::shared_ptr<NeighborCandidates<Dim>> candidates_;  // null: a search at every update
+  double search_skin_ = 0;
   BoundarySamples<Dim> moving_boundary_;
   Points<Dim> built_at_;
   bool lists_valid_ = false;

@@ -206,6 +206,43 @@ class CellGrid {
   std::vector<int64_t> sorted_keys_;
 };
 
+/// The pairs of `candidates` (lists of queries among sources, sorted) within `radius`, by the
+/// comparison CellGrid makes (|x_j - p|^2 < radius^2, strict): when the candidates hold every
+/// pair within `radius`, this is CellGrid<Dim>::query's list, bit for bit, without a search.
+template <int Dim>
+NeighborList filter_within(const NeighborList& candidates, const Points<Dim>& queries,
+                           const Points<Dim>& sources, double radius) {
+  const int n = candidates.size();
+  const double r2 = radius * radius;
+  NeighborList list;
+  list.offset.assign(n + 1, 0);
+  list.index.resize(candidates.index.size());
+  // Each query's survivors are compacted in place within its own candidate range, branch-free;
+  // the ranges are then closed up in order.
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    const Vec<Dim> p = queries.col(i);
+    int* write = list.index.data() + candidates.offset[i];
+    int kept = 0;
+    for (int k = candidates.offset[i]; k < candidates.offset[i + 1]; ++k) {
+      const int j = candidates.index[k];
+      write[kept] = j;
+      kept += static_cast<int>((sources.col(j) - p).squaredNorm() < r2);
+    }
+    list.offset[i + 1] = kept;
+  }
+  int at = 0;
+  for (int i = 0; i < n; ++i) {
+    const int kept = list.offset[i + 1];
+    if (at < candidates.offset[i])  // moved down: the target starts before the source
+      std::copy_n(list.index.begin() + candidates.offset[i], kept, list.index.begin() + at);
+    at += kept;
+    list.offset[i + 1] = at;
+  }
+  list.index.resize(at);
+  return list;
+}
+
 /// Brute-force reference (O(N M)); used by tests and as a definition.
 template <int Dim>
 NeighborList brute_force_neighbors(const Points<Dim>& queries, const Points<Dim>& sources,

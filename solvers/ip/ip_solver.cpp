@@ -47,6 +47,7 @@ PotentialSettings potential_settings(const Scene& scene, bool linearized) {
   p.barrier_stiffness = scene.ip.barrier_stiffness;
   p.monotone_active_set = scene.ip.monotone_active_set;
   p.neighbor_skin = scene.ip.neighbor_skin;
+  p.search_skin = scene.ip.search_skin;
   p.linearized_bulk = linearized;
   return p;
 }
