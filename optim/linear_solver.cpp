@@ -83,38 +83,41 @@ void SparseCholesky::order(const Eigen::SparseMatrix<double>& A) {
 }
 
 void SparseCholesky::permute_pattern(const Eigen::SparseMatrix<double>& A) {
-  // T = P A P^T with unsorted columns, then permuted_ = T^T, sorted by construction (and
-  // equal to T, A being symmetric); position_ composes the two moves.
+  // The lower triangle of P A P^T, the only part CHOLMOD reads (A is stored whole and
+  // symmetric: of an entry and its mirror, the one that lands on or below the diagonal is
+  // kept). First its transpose U with unsorted columns, then permuted_ = U^T, sorted by
+  // construction; source_ gives each entry of permuted_ its entry of A.
   const int n = static_cast<int>(A.rows());
-  const long nnz = A.nonZeros();
   const int* outer = A.outerIndexPtr();
   const int* inner = A.innerIndexPtr();
   std::vector<int> start(n + 1, 0);
-  for (int j = 0; j < n; ++j) start[inverse_[j] + 1] = outer[j + 1] - outer[j];
+  for (int j = 0; j < n; ++j)
+    for (int p = outer[j]; p < outer[j + 1]; ++p)
+      if (inverse_[inner[p]] >= inverse_[j]) ++start[inverse_[inner[p]] + 1];
   for (int c = 0; c < n; ++c) start[c + 1] += start[c];
-  std::vector<int> t_row(nnz), t_of(nnz);
-  for (int j = 0; j < n; ++j) {
-    int q = start[inverse_[j]];
-    for (int p = outer[j]; p < outer[j + 1]; ++p, ++q) {
-      t_row[q] = inverse_[inner[p]];
-      t_of[p] = q;
+  const int kept = start[n];
+  std::vector<int> u_row(kept), u_source(kept), cursor(start.begin(), start.end() - 1);
+  for (int j = 0; j < n; ++j)
+    for (int p = outer[j]; p < outer[j + 1]; ++p) {
+      const int row = inverse_[inner[p]], column = inverse_[j];
+      if (row < column) continue;
+      const int q = cursor[row]++;
+      u_row[q] = column;
+      u_source[q] = p;
     }
-  }
-  std::vector<int> row_count(n + 1, 0);
-  for (long q = 0; q < nnz; ++q) ++row_count[t_row[q] + 1];
-  for (int r = 0; r < n; ++r) row_count[r + 1] += row_count[r];
+  std::vector<int> column_start(n + 1, 0);
+  for (int q = 0; q < kept; ++q) ++column_start[u_row[q] + 1];
+  for (int c = 0; c < n; ++c) column_start[c + 1] += column_start[c];
   permuted_.resize(n, n);
-  permuted_.resizeNonZeros(nnz);
-  std::copy(row_count.begin(), row_count.end(), permuted_.outerIndexPtr());
-  std::vector<int> transposed(nnz);
-  for (int c = 0; c < n; ++c)
-    for (int q = start[c]; q < start[c + 1]; ++q) {
-      const int at = row_count[t_row[q]]++;
-      permuted_.innerIndexPtr()[at] = c;
-      transposed[q] = at;
+  permuted_.resizeNonZeros(kept);
+  std::copy(column_start.begin(), column_start.end(), permuted_.outerIndexPtr());
+  source_.resize(kept);
+  for (int r = 0; r < n; ++r)
+    for (int q = start[r]; q < start[r + 1]; ++q) {
+      const int at = column_start[u_row[q]]++;
+      permuted_.innerIndexPtr()[at] = r;
+      source_[at] = u_source[q];
     }
-  position_.resize(nnz);
-  for (long p = 0; p < nnz; ++p) position_[p] = transposed[t_of[p]];
 }
 
 double SparseCholesky::analyse() {
@@ -162,7 +165,7 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
   }
   const double* values = A.valuePtr();
   double* target = permuted_.valuePtr();
-  for (long p = 0; p < A.nonZeros(); ++p) target[position_[p]] = values[p];
+  for (long at = 0; at < permuted_.nonZeros(); ++at) target[at] = values[source_[at]];
   llt_.factorize(permuted_);
   ++timings.factorizations;
   timings.last_size = n;

@@ -76,8 +76,8 @@ class SparseCholesky {
   std::vector<int> outer_, inner_;  // the pattern of A last analysed
   bool analysed_ = false;
   std::vector<int> inverse_;        // position in the ordering of every row of A
-  std::vector<int> position_;       // entry of A -> its entry in permuted_
-  Eigen::SparseMatrix<double> permuted_;  // P A P^T
+  std::vector<int> source_;         // entry of permuted_ -> its entry of A
+  Eigen::SparseMatrix<double> permuted_;  // the lower triangle of P A P^T
   double ordered_lnz_ = 0;
   int orderings_ = 0;
 };
