@@ -130,7 +130,10 @@ void build_s_structure(const RowMatrix& RB, int size, const std::vector<char>& c
         const int node = inner[q] / size;
         visits += static_cast<size_t>(pattern.node_start[node + 1] - pattern.node_start[node]);
       }
-  std::vector<int> marker(m, -1), start(m + 1, 0), rows(visits);
+  std::vector<int> marker(m, -1), start(m + 1, 0);
+  // Kept across builds: grown, never cleared (every entry read is written first).
+  std::vector<int>& rows = pattern.visits;
+  if (rows.size() < visits) rows.resize(visits + visits / 4);
   const int* node_row = pattern.node_row.data();
   int* out = rows.data();
   long count = 0;

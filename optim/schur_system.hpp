@@ -35,6 +35,7 @@ struct SchurPattern {
   std::vector<int> mirror;                 // position of the transposed entry of each entry of S
   std::vector<int> diagonal;               // position of S_kk
   std::vector<int> position;               // scratch, m
+  std::vector<int> visits;                 // scratch: the rows gathered per column of S
   bool valid = false;
 };
 
