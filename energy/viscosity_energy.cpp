@@ -69,7 +69,8 @@ template <int Dim>
 int ViscosityEnergy<Dim>::implicit_update(const ParticleState<Dim>& state, double dt,
                                           Points<Dim>& velocity) const {
   const double m = state.world().fluid.mass;
-  Eigen::SparseMatrix<double> A = dt * matrix(state);
+  Eigen::SparseMatrix<double> A = matrix(state);
+  A *= dt;  // in place: a scaled copy was an Eigen sparse assignment as dear as the matrix
   for (int k = 0; k < A.rows(); ++k) A.coeffRef(k, k) += m;
   Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg;
   cg.setTolerance(1e-10);
