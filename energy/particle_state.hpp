@@ -14,7 +14,7 @@
 namespace ipsph {
 
 /// Neighbour candidates within r_s + skin of the positions they were searched at, shared by
-/// the states of one potential. While no particle has moved half the skin from there, every
+/// the states of one potential. While no particle has moved 0.45 of the skin from there, every
 /// pair within r_s is among them: a state's exact lists are the candidates filtered by
 /// distance (filter_within, the same lists as a fresh search, bit for bit), without a search.
 template <int Dim>
@@ -49,7 +49,9 @@ class ParticleState {
       valid = true;
       return;
     }
-    bool rebuild = !lists_valid_ || built_at_.cols() != x.cols();
+    // A non-finite position rebuilds, so that the grid reports it (a NaN displacement would
+    // compare as small).
+    bool rebuild = !lists_valid_ || built_at_.cols() != x.cols() || !x.allFinite();
     if (!rebuild) {
       const double limit = 0.25 * skin_ * skin_;
       rebuild = (x - built_at_).colwise().squaredNorm().maxCoeff() >= limit;
@@ -95,7 +97,7 @@ class ParticleState {
   }
   double skin() const { return skin_; }
   /// Exact lists (skin 0) taken from candidates shared with other states, searched again with a
-  /// radius of r_s + search_skin (metres) when a particle has moved half of search_skin.
+  /// radius of r_s + search_skin (metres) when a particle has moved 0.45 of search_skin.
   void share_candidates(std::shared_ptr<NeighborCandidates<Dim>> candidates, double search_skin) {
     candidates_ = std::move(candidates);
     search_skin_ = search_skin;
@@ -122,7 +124,9 @@ class ParticleState {
   /// at x first when they no longer cover every pair within r_s).
   void lists_from_candidates(const Points<Dim>& x) {
     NeighborCandidates<Dim>& c = *candidates_;
-    bool search = !c.valid || c.searched_at.cols() != x.cols();
+    // A non-finite position searches, so that the grid reports it as a fresh search would (a
+    // NaN displacement would compare as small).
+    bool search = !c.valid || c.searched_at.cols() != x.cols() || !x.allFinite();
     if (!search) {
       // Half the skin each, less a margin for the rounding of the distances compared.
       const double limit = 0.2025 * search_skin_ * search_skin_;

@@ -1,12 +1,14 @@
 // Tests of energy/particle_state.hpp's shared neighbour candidates: states that take their
 // exact lists from candidates searched with a skin have, at every point of a moving sequence,
-// bitwise the lists and densities of a state that searches afresh, and they search only when a
-// particle has moved about half the skin. Also filter_within (sph/neighbor_search.hpp) against
+// bitwise the lists and densities of a state that searches afresh, they search only when a
+// particle has moved 0.45 of the skin, and a non-finite position fails as a fresh search does. Also filter_within (sph/neighbor_search.hpp) against
 // the brute-force definition.
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <memory>
+#include <stdexcept>
 #include <random>
 
 #include "energy/particle_state.hpp"
@@ -84,6 +86,22 @@ TEST(ParticleState, SharedCandidatesGiveTheListsAndDensitiesOfAFreshSearch2D) {
 }
 TEST(ParticleState, SharedCandidatesGiveTheListsAndDensitiesOfAFreshSearch3D) {
   check_shared_candidates<3>();
+}
+
+TEST(ParticleState, ANonFinitePositionFailsAsAFreshSearchDoes) {
+  const double spacing = 0.01;
+  const World<2> world = tank_world<2>(spacing, 12, 2.2e9);
+  ParticleState<2> shared(world), fresh(world);
+  shared.share_candidates(std::make_shared<NeighborCandidates<2>>(), 0.1 * world.support_radius());
+  Points<2> x = jittered_block<2>(spacing, 8, 5);
+  shared.update(x);
+  fresh.update(x);
+  for (int column : {0, 5, 63}) {
+    Points<2> bad = x;
+    bad(0, column) = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_THROW(fresh.update(bad), std::runtime_error) << column;
+    EXPECT_THROW(shared.update(bad), std::runtime_error) << column;
+  }
 }
 
 TEST(ParticleState, FilterWithinIsTheBruteForceListOfItsCandidates) {
