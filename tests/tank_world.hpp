@@ -16,6 +16,22 @@
 
 namespace ipsph::testing_support {
 
+/// Lattice origin + k spacing, k in [0, per_axis)^Dim.
+template <int Dim>
+Points<Dim> lattice(int per_axis, double spacing, double origin) {
+  int n = 1;
+  for (int d = 0; d < Dim; ++d) n *= per_axis;
+  Points<Dim> x(Dim, n);
+  for (int i = 0; i < n; ++i) {
+    int rest = i;
+    for (int d = 0; d < Dim; ++d) {
+      x(d, i) = origin + (rest % per_axis) * spacing;
+      rest /= per_axis;
+    }
+  }
+  return x;
+}
+
 template <int Dim>
 World<Dim> tank_world(double spacing, int cells, double bulk_modulus,
                       KernelType kernel = KernelType::cubic_spline) {

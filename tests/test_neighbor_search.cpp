@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "sph/neighbor_search.hpp"
+#include "tests/tank_world.hpp"
 
 namespace ipsph {
 namespace {
@@ -28,21 +29,7 @@ Points<Dim> random_points(int n, double lo, double hi, unsigned seed) {
   return x;
 }
 
-/// Lattice origin + k spacing, k in [0, per_axis)^Dim.
-template <int Dim>
-Points<Dim> lattice(int per_axis, double spacing, double origin) {
-  int n = 1;
-  for (int d = 0; d < Dim; ++d) n *= per_axis;
-  Points<Dim> x(Dim, n);
-  for (int i = 0; i < n; ++i) {
-    int rest = i;
-    for (int d = 0; d < Dim; ++d) {
-      x(d, i) = origin + (rest % per_axis) * spacing;
-      rest /= per_axis;
-    }
-  }
-  return x;
-}
+using testing_support::lattice;
 
 void expect_same_lists(const NeighborList& got, const NeighborList& expected) {
   ASSERT_EQ(got.size(), expected.size());

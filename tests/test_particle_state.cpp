@@ -24,16 +24,9 @@ template <int Dim>
 Points<Dim> jittered_block(double spacing, int per_axis, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> jitter(-0.1 * spacing, 0.1 * spacing);
-  int n = 1;
-  for (int d = 0; d < Dim; ++d) n *= per_axis;
-  Points<Dim> x(Dim, n);
-  for (int i = 0; i < n; ++i) {
-    int rest = i;
-    for (int d = 0; d < Dim; ++d) {
-      x(d, i) = (0.5 + rest % per_axis) * spacing + jitter(rng);
-      rest /= per_axis;
-    }
-  }
+  Points<Dim> x = testing_support::lattice<Dim>(per_axis, spacing, 0.5 * spacing);
+  for (int i = 0; i < x.cols(); ++i)
+    for (int d = 0; d < Dim; ++d) x(d, i) += jitter(rng);
   return x;
 }
 
