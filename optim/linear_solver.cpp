@@ -7,6 +7,8 @@
 #include <Eigen/Dense>
 #include <amd.h>
 #include <omp.h>
+#include <algorithm>
+#include <unordered_map>
 #include <chrono>
 #include <optional>
 #include <stdexcept>
@@ -137,7 +139,39 @@ double SparseCholesky::analyse() {
   return c.lnz;
 }
 
-bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings) {
+bool SparseCholesky::carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags) {
+  const int n = static_cast<int>(A.rows());
+  if (static_cast<int>(tags.size()) != n || tags_.size() != inverse_.size() || inverse_.empty()) return false;
+  std::unordered_map<int, int> old_position;
+  old_position.reserve(tags_.size());
+  for (size_t k = 0; k < tags_.size(); ++k) old_position[tags_[k]] = inverse_[k];
+  const int old_n = static_cast<int>(inverse_.size());
+  // Sort keys: 2 x the old position for a kept row, 1 more than its last kept neighbour's key
+  // for a new one (after it, before the next kept row), the end for a new row without any.
+  std::vector<long> key(n, -1);
+  for (int k = 0; k < n; ++k) {
+    const auto it = old_position.find(tags[k]);
+    if (it != old_position.end()) key[k] = 2L * it->second;
+  }
+  const int* outer = A.outerIndexPtr();
+  const int* inner = A.innerIndexPtr();
+  for (int k = 0; k < n; ++k) {
+    if (key[k] >= 0) continue;
+    long last = -1;
+    for (int p = outer[k]; p < outer[k + 1]; ++p)
+      if (key[inner[p]] >= 0 && key[inner[p]] % 2 == 0) last = std::max(last, key[inner[p]]);
+    key[k] = last >= 0 ? last + 1 : 2L * old_n + 1;
+  }
+  std::vector<int> perm(n);
+  for (int k = 0; k < n; ++k) perm[k] = k;
+  std::stable_sort(perm.begin(), perm.end(), [&](int a, int b) { return key[a] < key[b]; });
+  inverse_.assign(n, 0);
+  for (int k = 0; k < n; ++k) inverse_[perm[k]] = k;
+  return true;
+}
+
+bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings,
+                               const std::vector<int>* tags) {
   const int n = static_cast<int>(A.rows());
   const SerialBelow serial(n, serial_threshold);
   const bool same = analysed_ && static_cast<int>(outer_.size()) == n + 1 &&
@@ -146,17 +180,24 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
                     std::equal(inner_.begin(), inner_.end(), A.innerIndexPtr());
   if (!same) {
     const auto start = Clock::now();
-    const bool fresh = static_cast<int>(inverse_.size()) != n;
+    const bool resized = static_cast<int>(inverse_.size()) != n;
+    const bool carried = resized && tags && carry_order(A, *tags);
+    const bool fresh = resized && !carried;
     if (fresh) order(A);
+    timings.orderings += fresh;
+    timings.carried_orderings += carried;
     permute_pattern(A);
     double lnz = analyse();
-    if (!fresh && lnz > reorder_growth * ordered_lnz_) {
+    if (!fresh && lnz > reorder_growth * ordered_lnz_ * n / std::max(1, ordered_n_)) {
       order(A);
+      ++timings.orderings;
       permute_pattern(A);
       lnz = analyse();
       ordered_lnz_ = lnz;
+      ordered_n_ = n;
     }
-    if (fresh) ordered_lnz_ = lnz;
+    if (fresh) ordered_lnz_ = lnz, ordered_n_ = n;
+    if (tags) tags_ = *tags;
     timings.analysis_s += seconds_since(start);
     outer_.assign(A.outerIndexPtr(), A.outerIndexPtr() + n + 1);
     inner_.assign(A.innerIndexPtr(), A.innerIndexPtr() + A.nonZeros());
@@ -227,7 +268,9 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
     timings.factorization_s += seconds_since(start);
     return schur_back_substitute(system_, rhs, Eigen::VectorXd());
   }
-  if (!cholesky_.factorize(system_.S, timings))
+  tags_.resize(m);
+  for (int k = 0; k < m; ++k) tags_[k] = h.row_owner.empty() ? k : h.row_owner[system_.active[k]];
+  if (!cholesky_.factorize(system_.S, timings, &tags_))
     throw std::runtime_error("CHOLMOD: the Schur complement is not positive definite");
   timings.factorization_s += seconds_since(start);
 

@@ -23,6 +23,8 @@ struct LinearSolveTimings {
   double factorization_s = 0;  // forming the matrix (H or S) and factorizing it
   double solve_s = 0;          // right-hand sides, triangular solves, back-substitution
   int analyses = 0;            // symbolic analyses (pattern changes)
+  int orderings = 0;           // of those: with a fresh AMD ordering
+  int carried_orderings = 0;   // ... with the previous ordering carried over a change of size
   double analysis_s = 0;       // of factorization_s: time in symbolic analyses
   int factorizations = 0;
   long last_nonzeros = 0;      // nonzeros of the last factorized matrix (one triangle + diag)
@@ -38,6 +40,8 @@ struct LinearSolveTimings {
     factorization_s += o.factorization_s;
     solve_s += o.solve_s;
     analyses += o.analyses;
+    orderings += o.orderings;
+    carried_orderings += o.carried_orderings;
     analysis_s += o.analysis_s;
     factorizations += o.factorizations;
     cg_iterations += o.cg_iterations;
@@ -60,14 +64,29 @@ class SparseCholesky {
  public:
   static constexpr double reorder_growth = 1.25;
 
-  /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD.
-  bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings);
+  /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD. `tags`
+  /// (optional, one per row, unique) name A's rows across calls: when A's size changes, the
+  /// rows kept keep their place in the previous ordering and each new row goes right after its
+  /// last-ordered kept neighbour, instead of a fresh AMD ordering (which still follows if the
+  /// factor has grown by reorder_growth per row since the last one).
+  bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings,
+                 const std::vector<int>* tags = nullptr);
   Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
   /// Symbolic analyses that computed a new ordering (of timings.analyses).
   int orderings() const { return orderings_; }
+  /// Forgets the analysis, its ordering and the tags: the next factorization orders and
+  /// analyses afresh, whatever came before.
+  void forget_ordering() {
+    analysed_ = false;
+    inverse_.clear();
+    tags_.clear();
+  }
 
  private:
   void order(const Eigen::SparseMatrix<double>& A);
+  /// The previous ordering extended to A's rows by their tags (see factorize); false when
+  /// there is none to carry.
+  bool carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags);
   void permute_pattern(const Eigen::SparseMatrix<double>& A);
   double analyse();  // of permuted_, natural ordering; returns nnz(L)
 
@@ -79,6 +98,8 @@ class SparseCholesky {
   std::vector<int> source_;         // entry of permuted_ -> its entry of A
   Eigen::SparseMatrix<double> permuted_;  // the lower triangle of P A P^T
   double ordered_lnz_ = 0;
+  int ordered_n_ = 0;               // size of A at the last fresh ordering
+  std::vector<int> tags_;           // the tags of the rows last analysed
   int orderings_ = 0;
 };
 
@@ -91,6 +112,9 @@ class NewtonStepSolver {
   /// Throws std::runtime_error if the factorization fails.
   virtual Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                                 Eigen::VectorXd* multipliers, LinearSolveTimings& timings) = 0;
+  /// A new minimization begins (a time step): what a method carries from one solve to the
+  /// next may depend on this minimization's solves only (a resumed run repeats them).
+  virtual void begin_minimization() {}
 };
 
 class FullCholeskyStep : public NewtonStepSolver {
@@ -108,10 +132,14 @@ class SchurCholeskyStep : public NewtonStepSolver {
   std::string name() const override { return "schur"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+  /// The ordering is carried between the solves of one minimization only: a run resumed at a
+  /// step takes the same steps as the uninterrupted one.
+  void begin_minimization() override { cholesky_.forget_ordering(); }
 
  private:
   SchurSystem system_;
   SparseCholesky cholesky_;
+  std::vector<int> tags_;  // the owner of each unknown of S
 };
 
 /// Assembles H = B + R^T W R + extra as a sparse matrix (both triangles).

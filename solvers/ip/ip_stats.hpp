@@ -24,7 +24,7 @@ struct IpStats {
   long curvature_step_steps = 0;  // steps that ran with the curvature step (auto: chosen)
   int line_search_failures = 0;
   int cap_hits = 0;
-  int analyses = 0;
+  int analyses = 0, orderings = 0, carried_orderings = 0;
   long presolve_iterations = 0;  // hybrid bulk model: Newton iterations on the linearized model
   int presolve_fallbacks = 0;    // ... steps whose linearized solution the nonlinear E rejected
   long viscosity_iterations = 0;
@@ -65,6 +65,8 @@ struct IpStats {
     factorization_s += report.linear.factorization_s;
     solve_s += report.linear.solve_s;
     analyses += report.linear.analyses;
+    orderings += report.linear.orderings;
+    carried_orderings += report.linear.carried_orderings;
     analysis_s += report.linear.analysis_s;
     cg_iterations += report.linear.cg_iterations;
     cg_unconverged += report.linear.cg_unconverged;
@@ -143,6 +145,8 @@ struct IpStats {
     summary["min_boundary_distance"] =
         std::isfinite(min_boundary_distance) ? nlohmann::json(min_boundary_distance) : nlohmann::json(nullptr);
     summary["symbolic_analyses"] = analyses;
+    summary["fresh_orderings"] = orderings;
+    summary["carried_orderings"] = carried_orderings;
     summary["presolve_iterations"] = presolve_iterations;
     summary["presolve_fallbacks"] = presolve_fallbacks;
     auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };

@@ -1,0 +1,93 @@
+// Tests of SparseCholesky's ordering carried across a change of size (optim/linear_solver.hpp):
+// rows named by tags keep their place in the previous ordering and new rows are placed after
+// their last-ordered kept neighbour, without a fresh AMD ordering; the factorization stays
+// exact, whatever order the rows come in.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Sparse>
+#include <random>
+#include <vector>
+
+#include "optim/linear_solver.hpp"
+
+namespace ipsph {
+namespace {
+
+/// An SPD matrix over the points `ids` of a random 2D cloud: 1 + (neighbour count) on the
+/// diagonal, -1 between points closer than `radius`; row k is point ids[k].
+Eigen::SparseMatrix<double> cloud_matrix(const std::vector<Eigen::Vector2d>& points,
+                                         const std::vector<int>& ids, double radius) {
+  const int n = static_cast<int>(ids.size());
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int a = 0; a < n; ++a) {
+    double degree = 1;
+    for (int b = 0; b < n; ++b) {
+      if (a == b || (points[ids[a]] - points[ids[b]]).norm() >= radius) continue;
+      entries.emplace_back(a, b, -1.0);
+      degree += 1;
+    }
+    entries.emplace_back(a, a, degree);
+  }
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+struct Cloud {
+  std::vector<Eigen::Vector2d> points;
+  std::vector<int> first, second;  // the rows of the two matrices (point ids)
+};
+
+/// 400 points; the first matrix has 380 of them, the second all 400 in another order.
+Cloud make_cloud() {
+  Cloud cloud;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  for (int i = 0; i < 400; ++i) cloud.points.emplace_back(uniform(rng), uniform(rng));
+  for (int i = 0; i < 400; ++i)
+    if (i % 20 != 7) cloud.first.push_back(i);
+  for (int i = 399; i >= 0; --i) cloud.second.push_back(i);
+  return cloud;
+}
+
+void expect_solves(const SparseCholesky& cholesky, const Eigen::SparseMatrix<double>& A) {
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), 1.0, 2.0);
+  EXPECT_LT((A * cholesky.solve(b) - b).norm(), 1e-10 * b.norm());
+}
+
+TEST(SparseCholesky, TagsCarryTheOrderingAcrossAChangeOfSize) {
+  const Cloud cloud = make_cloud();
+  const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);
+  const Eigen::SparseMatrix<double> A2 = cloud_matrix(cloud.points, cloud.second, 0.08);
+  ASSERT_GT(A2.nonZeros(), 8 * A2.rows());  // neighbours enough to need an ordering
+  SparseCholesky cholesky;
+  LinearSolveTimings timings;
+  ASSERT_TRUE(cholesky.factorize(A1, timings, &cloud.first));
+  expect_solves(cholesky, A1);
+  ASSERT_TRUE(cholesky.factorize(A2, timings, &cloud.second));
+  expect_solves(cholesky, A2);
+  EXPECT_EQ(timings.analyses, 2);
+  EXPECT_EQ(timings.orderings, 1);
+  EXPECT_EQ(timings.carried_orderings, 1);
+  // And back to the smaller set: the 20 rows that leave drop out of the carried ordering.
+  ASSERT_TRUE(cholesky.factorize(A1, timings, &cloud.first));
+  expect_solves(cholesky, A1);
+  EXPECT_EQ(timings.orderings + timings.carried_orderings, 3);
+}
+
+TEST(SparseCholesky, WithoutTagsAChangeOfSizeOrdersAfresh) {
+  const Cloud cloud = make_cloud();
+  const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);
+  const Eigen::SparseMatrix<double> A2 = cloud_matrix(cloud.points, cloud.second, 0.08);
+  SparseCholesky cholesky;
+  LinearSolveTimings timings;
+  ASSERT_TRUE(cholesky.factorize(A1, timings));
+  ASSERT_TRUE(cholesky.factorize(A2, timings));
+  expect_solves(cholesky, A2);
+  EXPECT_EQ(timings.orderings, 2);
+  EXPECT_EQ(timings.carried_orderings, 0);
+}
+
+}  // namespace
+}  // namespace ipsph
