@@ -45,12 +45,22 @@ std::string& recorded_choice() {
 
 }  // namespace
 
+std::string tunables_with_huge_pages(const char* user) {
+  const std::string huge_pages = "glibc.malloc.hugetlb=1";
+  if (user == nullptr || *user == '\0') return huge_pages;
+  const std::string tunables = user;
+  // The user's own choice of the tunable stands; any other tunable keeps its value beside ours.
+  if (tunables.find("glibc.malloc.hugetlb=") != std::string::npos) return tunables;
+  return tunables + ":" + huge_pages;
+}
+
 void restart_with_runtime_defaults(char** argv) {
   if (std::getenv(wait_policy_variable) || std::getenv(spin_count_variable)) return;
   const std::string cores = std::to_string(affinity_cores());
+  const std::string tunables = tunables_with_huge_pages(std::getenv(tunables_variable));
   if (setenv(wait_policy_variable, "passive", 1) != 0 ||
       setenv(thread_limit_variable, cores.c_str(), 0) != 0 ||
-      setenv(tunables_variable, "glibc.malloc.hugetlb=1", 0) != 0)
+      setenv(tunables_variable, tunables.c_str(), 1) != 0)
     return;
   execv("/proc/self/exe", argv);
   // The exec failed (no /proc): this process keeps the libraries' defaults; say so honestly.

@@ -26,10 +26,14 @@ namespace ipsph {
 ///    (CHOLMOD asks for 4) cannot put more threads than cores on the machine;
 ///  - GLIBC_TUNABLES=glibc.malloc.hugetlb=1: malloc asks for transparent huge pages, so the
 ///    factor of a large CHOLMOD factorization takes 2 MiB pages (fewer page faults and TLB
-///    misses; 5.7 -> 4.0-4.7 s on a 10^5-particle IP step, docs/performance.md "Threads").
+///    misses; 5.7 -> 4.0-4.7 s on a 10^5-particle IP step, docs/performance.md "Threads"),
+///    added to the user's own tunables unless they set this one (tunables_with_huge_pages).
 /// It returns only when the user set a wait variable, or when the exec failed (the run then
 /// goes on under the libraries' defaults, which the summary reports).
 void restart_with_runtime_defaults(char** argv);
+/// GLIBC_TUNABLES for the restart from the user's value (null or empty: unset): theirs with
+/// glibc.malloc.hugetlb=1 added, unless they set glibc.malloc.hugetlb themselves.
+std::string tunables_with_huge_pages(const char* user);
 
 /// The settings this process was started with, for summary.json: OMP_WAIT_POLICY and
 /// GOMP_SPINCOUNT as libgomp read them (null when unset: libgomp's default).

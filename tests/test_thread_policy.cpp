@@ -91,6 +91,27 @@ TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
   EXPECT_GT(summary.at("peak_memory_mib").get<double>(), 1.0);
 }
 
+/// The restart adds huge pages to the user's own glibc tunables and keeps their choice of them.
+TEST(ThreadPolicy, TheRestartAddsHugePagesToTheUsersTunables) {
+  EXPECT_EQ(ipsph::tunables_with_huge_pages(nullptr), "glibc.malloc.hugetlb=1");
+  EXPECT_EQ(ipsph::tunables_with_huge_pages(""), "glibc.malloc.hugetlb=1");
+  EXPECT_EQ(ipsph::tunables_with_huge_pages("glibc.malloc.arena_max=2"),
+            "glibc.malloc.arena_max=2:glibc.malloc.hugetlb=1");
+  EXPECT_EQ(ipsph::tunables_with_huge_pages("glibc.malloc.hugetlb=0"), "glibc.malloc.hugetlb=0");
+  ipsph::testing_support::TempFolder folder;
+  const fs::path out = folder.path() / "out";
+  const std::string log = run_ipsph(
+      "GLIBC_TUNABLES=glibc.malloc.arena_max=2",
+      "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads 1 --no-frames "
+      "--quiet --out '" +
+          out.string() + "'");
+  const nlohmann::json summary =
+      nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json"));
+  EXPECT_EQ(summary.at("runtime_environment").at("GLIBC_TUNABLES"),
+            "glibc.malloc.arena_max=2:glibc.malloc.hugetlb=1")
+      << log;
+}
+
 /// Without --threads or OMP_NUM_THREADS, a scene below ipsph::one_thread_below_pairs neighbour
 /// pairs runs on one thread and skips the load sample, resumed or not; a larger one follows the
 /// load.
