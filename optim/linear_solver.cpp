@@ -268,9 +268,13 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
     timings.factorization_s += seconds_since(start);
     return schur_back_substitute(system_, rhs, Eigen::VectorXd());
   }
-  tags_.resize(m);
-  for (int k = 0; k < m; ++k) tags_[k] = h.row_owner.empty() ? k : h.row_owner[system_.active[k]];
-  if (!cholesky_.factorize(system_.S, timings, &tags_))
+  // The rows' owners name S's unknowns across solves, where the Hessian has one for every row.
+  const bool named = static_cast<long>(h.row_owner.size()) == h.rows.rows();
+  if (named) {
+    tags_.resize(m);
+    for (int k = 0; k < m; ++k) tags_[k] = h.row_owner[system_.active[k]];
+  }
+  if (!cholesky_.factorize(system_.S, timings, named ? &tags_ : nullptr))
     throw std::runtime_error("CHOLMOD: the Schur complement is not positive definite");
   timings.factorization_s += seconds_since(start);
 
