@@ -49,24 +49,10 @@ class ParticleState {
       valid = true;
       return;
     }
-    // A non-finite position rebuilds, so that the grid reports it (a NaN displacement would
-    // compare as small).
-    bool rebuild = !lists_valid_ || built_at_.cols() != x.cols() || !x.allFinite();
-    if (!rebuild) {
-      const double limit = 0.25 * skin_ * skin_;
-      rebuild = (x - built_at_).colwise().squaredNorm().maxCoeff() >= limit;
-    }
-    if (rebuild) {
-      grid_.build(position, radius);
-      fluid_neighbors = grid_.query(position, true);
-      if (has_boundary()) {
-        if (boundary_radius_ != radius) boundary_grid_.build(boundary().position, radius);
-        boundary_radius_ = radius;
-        boundary_neighbors = boundary_grid_.query(position, false);
-      }
+    if (!lists_valid_ || moved(x, built_at_, 0.5 * skin_)) {
+      search(x, radius, fluid_neighbors, boundary_neighbors);
       built_at_ = x;
       lists_valid_ = true;
-      ++rebuilds;
       if (has_boundary()) transpose_boundary_lists();
     }
     refresh_densities(start);
@@ -120,31 +106,36 @@ class ParticleState {
   long rebuilds = 0;             // neighbour searches (cell-grid queries) made by this state
 
  private:
+  /// Whether lists searched at `from` may miss a pair at x: a particle has moved `limit` or
+  /// more, the particle count changed, or a position is not finite (a NaN displacement would
+  /// compare as small; the search then reports it, as the grid does).
+  static bool moved(const Points<Dim>& x, const Points<Dim>& from, double limit) {
+    if (from.cols() != x.cols() || !x.allFinite()) return true;
+    return (x - from).colwise().squaredNorm().maxCoeff() >= limit * limit;
+  }
+
+  /// The fluid and boundary-sample neighbours of x within `radius` (one cell-grid search).
+  void search(const Points<Dim>& x, double radius, NeighborList& fluid, NeighborList& samples) {
+    grid_.build(x, radius);
+    fluid = grid_.query(x, true);
+    if (has_boundary()) {
+      if (boundary_radius_ != radius) boundary_grid_.build(boundary().position, radius);
+      boundary_radius_ = radius;
+      samples = boundary_grid_.query(x, false);
+    }
+    ++rebuilds;
+  }
+
   /// fluid_neighbors and boundary_neighbors at x from the shared candidates (searched again
   /// at x first when they no longer cover every pair within r_s).
   void lists_from_candidates(const Points<Dim>& x) {
     NeighborCandidates<Dim>& c = *candidates_;
-    // A non-finite position searches, so that the grid reports it as a fresh search would (a
-    // NaN displacement would compare as small).
-    bool search = !c.valid || c.searched_at.cols() != x.cols() || !x.allFinite();
-    if (!search) {
-      // Half the skin each, less a margin for the rounding of the distances compared.
-      const double limit = 0.2025 * search_skin_ * search_skin_;
-      search = (x - c.searched_at).colwise().squaredNorm().maxCoeff() >= limit;
-    }
     const double support = world_->support_radius();
-    if (search) {
-      const double radius = support + search_skin_;
-      grid_.build(x, radius);
-      c.fluid = grid_.query(x, true);
-      if (has_boundary()) {
-        if (boundary_radius_ != radius) boundary_grid_.build(boundary().position, radius);
-        boundary_radius_ = radius;
-        c.boundary = boundary_grid_.query(x, false);
-      }
+    // Half the skin each, less a margin for the rounding of the distances compared.
+    if (!c.valid || moved(x, c.searched_at, 0.45 * search_skin_)) {
+      search(x, support + search_skin_, c.fluid, c.boundary);
       c.searched_at = x;
       c.valid = true;
-      ++rebuilds;
     }
     fluid_neighbors = filter_within<Dim>(c.fluid, x, x, support);
     if (has_boundary()) {

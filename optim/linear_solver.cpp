@@ -81,7 +81,6 @@ void SparseCholesky::order(const Eigen::SparseMatrix<double>& A) {
     for (int k = 0; k < n; ++k) perm[k] = k;
   inverse_.resize(n);
   for (int k = 0; k < n; ++k) inverse_[perm[k]] = k;
-  ++orderings_;
 }
 
 void SparseCholesky::permute_pattern(const Eigen::SparseMatrix<double>& A) {

@@ -72,8 +72,6 @@ class SparseCholesky {
   bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings,
                  const std::vector<int>* tags = nullptr);
   Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
-  /// Symbolic analyses that computed a new ordering (of timings.analyses).
-  int orderings() const { return orderings_; }
   /// Forgets the analysis, its ordering and the tags: the next factorization orders and
   /// analyses afresh, whatever came before.
   void forget_ordering() {
@@ -100,7 +98,6 @@ class SparseCholesky {
   double ordered_lnz_ = 0;
   int ordered_n_ = 0;               // size of A at the last fresh ordering
   std::vector<int> tags_;           // the tags of the rows last analysed
-  int orderings_ = 0;
 };
 
 class NewtonStepSolver {

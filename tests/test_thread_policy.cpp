@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include <Eigen/CholmodSupport>
 
@@ -35,6 +36,17 @@ std::string run_ipsph(const std::string& assignments, const std::string& argumen
   for (size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) output.append(buffer, n);
   pclose(pipe);
   return output;
+}
+
+/// summary.json of a short WCSPH run of the hydrostatic tank (`assignments` and `threads` as
+/// for run_ipsph), and the run's output.
+std::pair<nlohmann::json, std::string> short_run_summary(const std::string& assignments, int threads) {
+  ipsph::testing_support::TempFolder folder;
+  const fs::path out = folder.path() / "out";
+  const std::string log = run_ipsph(
+      assignments, "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads " +
+                       std::to_string(threads) + " --no-frames --quiet --out '" + out.string() + "'");
+  return {nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json")), log};
 }
 
 /// Every spin count libgomp displayed, in order ("" if none): one per time it was loaded.
@@ -72,15 +84,7 @@ TEST(ThreadPolicy, AUserSettingIsKeptWithoutARestart) {
 }
 
 TEST(ThreadPolicy, TheSummaryRecordsThePolicyAndThreads) {
-  ipsph::testing_support::TempFolder folder;
-  const fs::path out = folder.path() / "out";
-  const std::string log = run_ipsph(
-      "",
-      "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads 2 --no-frames "
-      "--quiet --out '" +
-          out.string() + "'");
-  const nlohmann::json summary =
-      nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json"));
+  const auto [summary, log] = short_run_summary("", 2);
   EXPECT_EQ(summary.at("threads"), 2) << log;
   EXPECT_EQ(summary.at("thread_choice"), "--threads");
   EXPECT_EQ(summary.at("omp_wait").at("OMP_WAIT_POLICY"), "passive");
@@ -98,15 +102,7 @@ TEST(ThreadPolicy, TheRestartAddsHugePagesToTheUsersTunables) {
   EXPECT_EQ(ipsph::tunables_with_huge_pages("glibc.malloc.arena_max=2"),
             "glibc.malloc.arena_max=2:glibc.malloc.hugetlb=1");
   EXPECT_EQ(ipsph::tunables_with_huge_pages("glibc.malloc.hugetlb=0"), "glibc.malloc.hugetlb=0");
-  ipsph::testing_support::TempFolder folder;
-  const fs::path out = folder.path() / "out";
-  const std::string log = run_ipsph(
-      "GLIBC_TUNABLES=glibc.malloc.arena_max=2",
-      "run scenes/hydrostatic_2d.json --solver wcsph --end-time 0.001 --threads 1 --no-frames "
-      "--quiet --out '" +
-          out.string() + "'");
-  const nlohmann::json summary =
-      nlohmann::json::parse(ipsph::testing_support::read_text(out / "summary.json"));
+  const auto [summary, log] = short_run_summary("GLIBC_TUNABLES=glibc.malloc.arena_max=2", 1);
   EXPECT_EQ(summary.at("runtime_environment").at("GLIBC_TUNABLES"),
             "glibc.malloc.arena_max=2:glibc.malloc.hugetlb=1")
       << log;
