@@ -2,6 +2,10 @@
 
 #include "energy/assembly.hpp"
 
+#include <algorithm>
+#include <initializer_list>
+#include <iterator>
+
 namespace ipsph {
 
 namespace {
@@ -43,6 +47,7 @@ void put_entry(RowMatrix& R, int& k, int particle, const Vec<Dim>& value) {
 template <int Dim>
 void BulkEnergy<Dim>::begin_step(const StepStart<Dim>& step) {
   sticky_.assign(settings_.monotone_active_set ? step.position.cols() : 0, 0);
+  pattern_.valid = false;
 }
 
 template <int Dim>
@@ -171,37 +176,57 @@ typename BulkEnergy<Dim>::ActiveRows BulkEnergy<Dim>::active_rows(const Particle
   return active;
 }
 
-template <int Dim>
-Eigen::SparseMatrix<double, Eigen::RowMajor> BulkEnergy<Dim>::volume_ratio_rows(
-    const ParticleState<Dim>& state, const std::vector<int>& particles, const std::vector<int>& samples) {
+namespace {
+
+/// A row's columns: a range of a neighbour list.
+struct Columns {
+  const int* begin;
+  const int* end;
+};
+
+inline Columns columns_of(const NeighborList& list, int row) {
+  const int* index = list.index.data();
+  return {index + list.offset[row], index + list.offset[row + 1]};
+}
+
+/// Rows dJ/dx in CSR, columns sorted: particle row r has the columns fluid(r) (ascending, with
+/// the particle merged in), sample row r those of sample_fluid(r).
+template <int Dim, class FluidColumns, class SampleColumns>
+RowMatrix rows_on(const ParticleState<Dim>& state, const std::vector<int>& particles, FluidColumns fluid,
+                  const std::vector<int>& samples, SampleColumns sample_fluid) {
   const World<Dim>& world = state.world();
   const double rho0 = world.rest_density, m = world.fluid.mass;
   const Points<Dim>& x = state.position;
   const Kernel<Dim>& kernel = world.kernel;
-  // Rows dJ_i/dx in CSR, columns sorted (neighbour lists are sorted; i is merged in).
   const int fluid_rows = static_cast<int>(particles.size());
   const int rows = fluid_rows + static_cast<int>(samples.size());
   RowMatrix R(rows, Dim * state.size());
   std::vector<int> start(rows + 1, 0);
-  for (int r = 0; r < fluid_rows; ++r) start[r + 1] = start[r] + Dim * (1 + state.fluid_neighbors.count(particles[r]));
-  for (int r = fluid_rows; r < rows; ++r)
-    start[r + 1] = start[r] + Dim * state.sample_neighbors.count(samples[r - fluid_rows]);
+  for (int r = 0; r < fluid_rows; ++r) {
+    const Columns c = fluid(r);
+    start[r + 1] = start[r] + Dim * static_cast<int>(1 + (c.end - c.begin));
+  }
+  for (int r = fluid_rows; r < rows; ++r) {
+    const Columns c = sample_fluid(r - fluid_rows);
+    start[r + 1] = start[r] + Dim * static_cast<int>(c.end - c.begin);
+  }
   R.resizeNonZeros(start[rows]);
   for (int r = 0; r <= rows; ++r) R.outerIndexPtr()[r] = start[r];
 #pragma omp parallel
   {
-    std::vector<Vec<Dim>> pair_gradient;  // grad W(x_i - x_j) over i's fluid neighbours
+    std::vector<Vec<Dim>> pair_gradient;  // grad W(x_i - x_j) over i's columns
 #pragma omp for schedule(static)
     for (int r = 0; r < fluid_rows; ++r) {
       const int i = particles[r];
       const double rho = state.density[i];
       const double factor = rho0 / (rho * rho);
+      const Columns c = fluid(r);
       pair_gradient.clear();
       Vec<Dim> self = Vec<Dim>::Zero();
-      state.fluid_neighbors.for_each(i, [&](int j) {
-        pair_gradient.push_back(kernel.gradient(x.col(i) - x.col(j)));
+      for (const int* j = c.begin; j != c.end; ++j) {
+        pair_gradient.push_back(kernel.gradient(x.col(i) - x.col(*j)));
         self += m * pair_gradient.back();
-      });
+      }
       if (state.has_boundary()) {
         state.boundary_neighbors.for_each(i, [&](int b) {
           self += rho0 * world.boundary.volume[b] * kernel.gradient(x.col(i) - state.boundary().position.col(b));
@@ -210,13 +235,13 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> BulkEnergy<Dim>::volume_ratio_rows(
       int k = start[r];
       bool placed = false;
       int n = 0;
-      state.fluid_neighbors.for_each(i, [&](int j) {
-        if (!placed && j > i) {
+      for (const int* j = c.begin; j != c.end; ++j) {
+        if (!placed && *j > i) {
           put_entry<Dim>(R, k, i, -factor * self);
           placed = true;
         }
-        put_entry<Dim>(R, k, j, factor * m * pair_gradient[n++]);
-      });
+        put_entry<Dim>(R, k, *j, factor * m * pair_gradient[n++]);
+      }
       if (!placed) put_entry<Dim>(R, k, i, -factor * self);
     }
   }
@@ -225,36 +250,155 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> BulkEnergy<Dim>::volume_ratio_rows(
   for (int r = fluid_rows; r < rows; ++r) {
     const int b = samples[r - fluid_rows];
     const double rho = state.sample_density[b];
-    const double factor = rho0 / (rho * rho);
+    const double factor = rho > 0 ? rho0 / (rho * rho) : 0.0;
     const Vec<Dim> xb = state.boundary().position.col(b);
+    const Columns c = sample_fluid(r - fluid_rows);
     int k = start[r];
-    state.sample_neighbors.for_each(b, [&](int j) {
-      put_entry<Dim>(R, k, j, Vec<Dim>(-factor * m * kernel.gradient(Vec<Dim>(x.col(j) - xb))));
-    });
+    for (const int* j = c.begin; j != c.end; ++j)
+      put_entry<Dim>(R, k, *j, Vec<Dim>(-factor * m * kernel.gradient(Vec<Dim>(x.col(*j) - xb))));
   }
   return R;
+}
+
+}  // namespace
+
+template <int Dim>
+Eigen::SparseMatrix<double, Eigen::RowMajor> BulkEnergy<Dim>::volume_ratio_rows(
+    const ParticleState<Dim>& state, const std::vector<int>& particles, const std::vector<int>& samples) {
+  return rows_on<Dim>(
+      state, particles, [&](int r) { return columns_of(state.fluid_neighbors, particles[r]); }, samples,
+      [&](int r) { return columns_of(state.sample_neighbors, samples[r]); });
+}
+
+template <int Dim>
+Eigen::SparseMatrix<double, Eigen::RowMajor> BulkEnergy<Dim>::volume_ratio_rows(
+    const ParticleState<Dim>& state, const std::vector<int>& particles, const NeighborList& fluid,
+    const std::vector<int>& samples, const NeighborList& sample_fluid) {
+  return rows_on<Dim>(
+      state, particles, [&](int r) { return columns_of(fluid, r); }, samples,
+      [&](int r) { return columns_of(sample_fluid, r); });
 }
 
 template <int Dim>
 void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
                                const ActiveRows& active, StructuredHessian& hessian) const {
-  // Weights h^2 V kappa c of the rows dJ/dx (V0 for particles, V_b for samples).
+  // Weights h^2 V kappa c of the rows dJ/dx (V0 for particles, V_b for samples); 0 for a row of
+  // the step's pattern that is not active.
   const double scale = state.world().fluid.rest_volume * settings_.bulk_modulus;
-  const int fluid_rows = static_cast<int>(active.particles.size());
-  Eigen::VectorXd w(fluid_rows + static_cast<int>(active.samples.size()));
-  for (int r = 0; r < fluid_rows; ++r) w[r] = weight * scale * active.particle_coefficient[active.particles[r]];
-  for (int r = fluid_rows; r < w.size(); ++r)
-    w[r] = weight * state.boundary().volume[active.samples[r - fluid_rows]] * settings_.bulk_modulus *
-           active.sample_coefficient[r - fluid_rows];
-  std::vector<int> owners = active.particles;
-  for (int b : active.samples) owners.push_back(-1 - b);
-  append_rows(hessian, volume_ratio_rows(state, active.particles, active.samples), std::move(w), std::move(owners));
+  const bool patterned = pattern_.valid;
+  const std::vector<int>& particles = patterned ? pattern_.particles : active.particles;
+  const std::vector<int>& samples = patterned ? pattern_.samples : active.samples;
+  std::vector<double> sample_coefficient(patterned ? state.boundary().size() : 0, 0.0);
+  for (size_t r = 0; r < active.samples.size() && patterned; ++r)
+    sample_coefficient[active.samples[r]] = active.sample_coefficient[r];
+  const int fluid_rows = static_cast<int>(particles.size());
+  Eigen::VectorXd w(fluid_rows + static_cast<int>(samples.size()));
+  for (int r = 0; r < fluid_rows; ++r) w[r] = weight * scale * active.particle_coefficient[particles[r]];
+  for (int r = fluid_rows; r < w.size(); ++r) {
+    const int b = samples[r - fluid_rows];
+    const double c = patterned ? sample_coefficient[b] : active.sample_coefficient[r - fluid_rows];
+    w[r] = weight * state.boundary().volume[b] * settings_.bulk_modulus * c;
+  }
+  std::vector<int> owners = particles;
+  for (int b : samples) owners.push_back(-1 - b);
+  append_rows(hessian,
+              patterned ? volume_ratio_rows(state, particles, pattern_.fluid, samples, pattern_.sample_fluid)
+                        : volume_ratio_rows(state, particles, samples),
+              std::move(w), std::move(owners));
+}
+
+namespace {
+
+/// Whether every entry of `part` (ascending) is in `whole` (ascending).
+bool includes(Columns whole, Columns part) { return std::includes(whole.begin, whole.end, part.begin, part.end); }
+
+/// Appends the union of ascending ranges to `out`.
+void append_union(std::initializer_list<Columns> ranges, std::vector<int>& out, std::vector<int>& scratch) {
+  const size_t first = out.size();
+  for (const Columns& c : ranges) {
+    scratch.assign(out.begin() + static_cast<long>(first), out.end());
+    out.resize(first);
+    std::set_union(scratch.begin(), scratch.end(), c.begin, c.end, std::back_inserter(out));
+  }
+}
+
+}  // namespace
+
+template <int Dim>
+bool BulkEnergy<Dim>::pattern_covers(const ParticleState<Dim>& state, const ActiveRows& active) const {
+  if (!pattern_.valid) return false;
+  std::vector<char> in(state.size(), 0);
+  for (int i : pattern_.particles) in[i] = 1;
+  for (int i : active.particles)
+    if (!in[i]) return false;
+  in.assign(state.boundary().size(), 0);
+  for (int b : pattern_.samples) in[b] = 1;
+  for (int b : active.samples)
+    if (!in[b]) return false;
+  for (size_t r = 0; r < pattern_.particles.size(); ++r)
+    if (!includes(columns_of(pattern_.fluid, static_cast<int>(r)),
+                  columns_of(state.fluid_neighbors, pattern_.particles[r])))
+      return false;
+  for (size_t r = 0; r < pattern_.samples.size(); ++r)
+    if (!includes(columns_of(pattern_.sample_fluid, static_cast<int>(r)),
+                  columns_of(state.sample_neighbors, pattern_.samples[r])))
+      return false;
+  return true;
+}
+
+template <int Dim>
+void BulkEnergy<Dim>::grow_pattern(const ParticleState<Dim>& state, const ActiveRows& active) {
+  const double rho0 = state.world().rest_density;
+  const double limit = 1.0 + settings_.active_margin + settings_.pattern_margin;
+  NeighborList padded, padded_samples;
+  state.lists_within(state.world().support_radius() * (1.0 + settings_.pattern_skin), padded, padded_samples);
+  // The rows: the pattern's, the active ones, and those within the pattern's margin.
+  std::vector<int> old_row(state.size(), -1);
+  for (size_t r = 0; r < pattern_.particles.size() && pattern_.valid; ++r) old_row[pattern_.particles[r]] = static_cast<int>(r);
+  std::vector<char> row(state.size(), 0);
+  for (int i = 0; i < state.size(); ++i) row[i] = old_row[i] >= 0 || rho0 / state.density[i] < limit;
+  for (int i : active.particles) row[i] = 1;
+  const bool samples = samples_carry_energy(state);
+  const int sample_count = samples ? state.boundary().size() : 0;
+  std::vector<int> old_sample_row(sample_count, -1);
+  for (size_t r = 0; r < pattern_.samples.size() && pattern_.valid; ++r) old_sample_row[pattern_.samples[r]] = static_cast<int>(r);
+  std::vector<char> sample_row(sample_count, 0);
+  for (int b = 0; b < sample_count; ++b) {
+    const double rho = state.sample_density[b];
+    sample_row[b] = old_sample_row[b] >= 0 || (rho > 0 && rho0 / rho < limit);
+  }
+  for (int b : active.samples) sample_row[b] = 1;
+
+  RowPattern next;
+  std::vector<int> scratch;
+  const Columns none{nullptr, nullptr};
+  for (int i = 0; i < state.size(); ++i) {
+    if (!row[i]) continue;
+    next.particles.push_back(i);
+    append_union({old_row[i] >= 0 ? columns_of(pattern_.fluid, old_row[i]) : none, columns_of(padded, i),
+                  columns_of(state.fluid_neighbors, i)},
+                 next.fluid.index, scratch);
+    next.fluid.offset.push_back(static_cast<int>(next.fluid.index.size()));
+  }
+  for (int b = 0; b < sample_count; ++b) {
+    if (!sample_row[b]) continue;
+    next.samples.push_back(b);
+    append_union({old_sample_row[b] >= 0 ? columns_of(pattern_.sample_fluid, old_sample_row[b]) : none,
+                  padded_samples.size() == sample_count ? columns_of(padded_samples, b) : none,
+                  columns_of(state.sample_neighbors, b)},
+                 next.sample_fluid.index, scratch);
+    next.sample_fluid.offset.push_back(static_cast<int>(next.sample_fluid.index.size()));
+  }
+  next.valid = true;
+  pattern_ = std::move(next);
+  ++pattern_growths_;
 }
 
 template <int Dim>
 void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight,
                                   HessianMode mode, StructuredHessian& hessian) {
   const ActiveRows active = active_rows(state, mode);
+  if (settings_.pattern_skin > 0 && !pattern_covers(state, active)) grow_pattern(state, active);
   add_rows(state, weight, active, hessian);
   if (!sticky_.empty())
     for (int i : active.particles) sticky_[i] = 1;  // sample rows are not sticky

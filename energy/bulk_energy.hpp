@@ -43,6 +43,16 @@ struct BulkSettings {
   // stays until the step ends, whatever its J, which stops Newton from cycling on particles
   // that flip between compressed and free (docs/solver.md).
   bool monotone_active_set = false;
+  // The rows' structure kept within a time step (0: off, each Hessian has the structure of its
+  // own active rows and exact neighbour lists). Above 0 the Hessian's rows are those of a
+  // pattern grown within the step: every row the step has needed, rows of particles and samples
+  // within pattern_margin of the active margin (J < 1 + active_margin + pattern_margin), each
+  // with the pairs within r_s (1 + pattern_skin) at the time it grew, plus every pair it has
+  // had. A pattern row that is not active has weight 0, and a pair beyond r_s carries
+  // grad W = 0, so the Hessian is the same matrix; only its structure stays, and with it the
+  // symbolic analysis of the linear solve (docs/performance.md, "A pattern kept within a step").
+  double pattern_skin = 0;
+  double pattern_margin = 0;
 };
 
 template <int Dim>
@@ -71,6 +81,15 @@ class BulkEnergy : public EnergyTerm<Dim> {
   /// (J_b = rho0 / rho_b with the sample densities of the state), at the state's positions.
   static Eigen::SparseMatrix<double, Eigen::RowMajor> volume_ratio_rows(
       const ParticleState<Dim>& state, const std::vector<int>& particles, const std::vector<int>& samples);
+  /// The same on given lists: row r of the particles has the columns of `fluid` row r (a
+  /// superset of the particle's fluid neighbours, ascending), row r of the samples those of
+  /// `sample_fluid` row r (a superset of the sample's fluid neighbours). Pairs beyond r_s get
+  /// grad W = 0: the values of the exact lists, with more (zero) entries.
+  static Eigen::SparseMatrix<double, Eigen::RowMajor> volume_ratio_rows(
+      const ParticleState<Dim>& state, const std::vector<int>& particles, const NeighborList& fluid,
+      const std::vector<int>& samples, const NeighborList& sample_fluid);
+  /// How often the rows' pattern grew (pattern_skin > 0), over the energy's life.
+  long pattern_growths() const { return pattern_growths_; }
 
   /// weight * dPsi/drho = -weight kappa V e rho0 / rho^2 of a particle or sample of rest
   /// volume `volume` at `density` (the one place this coefficient is formed).
@@ -100,8 +119,20 @@ class BulkEnergy : public EnergyTerm<Dim> {
   /// The same for the samples (empty when samples carry no energy; 0 without fluid nearby).
   std::vector<double> sample_slopes(const ParticleState<Dim>& state, double weight) const;
 
+  /// The rows of the step's pattern (pattern_skin > 0), in the Hessian's order: particles, then
+  /// samples, each ascending, with their columns.
+  struct RowPattern {
+    std::vector<int> particles, samples;
+    NeighborList fluid, sample_fluid;  // row r: the columns (fluid particles) of row r
+    bool valid = false;
+  };
+  bool pattern_covers(const ParticleState<Dim>& state, const ActiveRows& active) const;
+  void grow_pattern(const ParticleState<Dim>& state, const ActiveRows& active);
+
   BulkSettings settings_;
   std::vector<char> sticky_;  // per particle: its row stays for the rest of the step
+  RowPattern pattern_;
+  long pattern_growths_ = 0;
 };
 
 }  // namespace ipsph

@@ -89,6 +89,24 @@ class ParticleState {
     search_skin_ = search_skin;
   }
 
+  /// Fluid neighbours within `radius` (>= r_s) of every particle, and the fluid neighbours of
+  /// every boundary sample within it, at the state's positions: the shared candidates filtered
+  /// at `radius` (pairs the candidates miss are left out), or the state's own lists where it has
+  /// no candidates. A superset of the exact lists, for structures that should outlive them.
+  void lists_within(double radius, NeighborList& fluid, NeighborList& sample_fluid) const {
+    if (!candidates_ || !candidates_->valid || skin_ != 0) {
+      fluid = fluid_neighbors;
+      sample_fluid = sample_neighbors;
+      return;
+    }
+    fluid = filter_within<Dim>(candidates_->fluid, position, position, radius);
+    if (has_boundary())
+      sample_fluid = transposed(filter_within<Dim>(candidates_->boundary, position, boundary().position, radius),
+                                boundary().size());
+    else
+      sample_fluid = NeighborList{};
+  }
+
   bool has_boundary() const { return world_->boundary.size() > 0; }
   /// Boundary samples where they are at `time` (moved with their colliders).
   const BoundarySamples<Dim>& boundary() const {
@@ -155,15 +173,18 @@ class ParticleState {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
 
-  void transpose_boundary_lists() {
-    const int samples = boundary().size();
-    sample_neighbors.offset.assign(samples + 1, 0);
-    for (int j : boundary_neighbors.index) ++sample_neighbors.offset[j + 1];
-    for (int b = 0; b < samples; ++b) sample_neighbors.offset[b + 1] += sample_neighbors.offset[b];
-    sample_neighbors.index.resize(boundary_neighbors.index.size());
-    std::vector<int> fill(sample_neighbors.offset.begin(), sample_neighbors.offset.end() - 1);
-    for (int k = 0; k < boundary_neighbors.size(); ++k)
-      boundary_neighbors.for_each(k, [&](int b) { sample_neighbors.index[fill[b]++] = k; });
+  void transpose_boundary_lists() { sample_neighbors = transposed(boundary_neighbors, boundary().size()); }
+
+  /// The lists of `samples` sources from per-query lists (ascending queries per source).
+  static NeighborList transposed(const NeighborList& lists, int samples) {
+    NeighborList t;
+    t.offset.assign(samples + 1, 0);
+    for (int j : lists.index) ++t.offset[j + 1];
+    for (int b = 0; b < samples; ++b) t.offset[b + 1] += t.offset[b];
+    t.index.resize(lists.index.size());
+    std::vector<int> fill(t.offset.begin(), t.offset.end() - 1);
+    for (int k = 0; k < lists.size(); ++k) lists.for_each(k, [&](int b) { t.index[fill[b]++] = k; });
+    return t;
   }
 
   void compute_sample_density() {

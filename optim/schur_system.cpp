@@ -87,35 +87,33 @@ void build_rb_structure(const RowMatrix& R, int size, RowMatrix& RB,
   }
 }
 
-/// The incidence node -> (carried rows touching it, ascending; their block's position in RB).
-/// Rows of weight 0 stay out: they couple to nothing.
-void build_incidence(const RowMatrix& RB, int size, int nodes, const std::vector<char>& carried,
-                     SchurPattern& pattern) {
+/// The incidence node -> (rows touching it, ascending; their block's position in RB). Rows of
+/// weight 0 are in it too: their entries are zeros, so their couplings are, but the structure
+/// does not depend on the weights.
+void build_incidence(const RowMatrix& RB, int size, int nodes, SchurPattern& pattern) {
   const int m = static_cast<int>(RB.rows());
   const int* outer = RB.outerIndexPtr();
   const int* inner = RB.innerIndexPtr();
   pattern.node_start.assign(nodes + 1, 0);
   for (int k = 0; k < m; ++k)
-    if (carried[k])
-      for (int q = outer[k]; q < outer[k + 1]; q += size) ++pattern.node_start[inner[q] / size + 1];
+    for (int q = outer[k]; q < outer[k + 1]; q += size) ++pattern.node_start[inner[q] / size + 1];
   for (int i = 0; i < nodes; ++i) pattern.node_start[i + 1] += pattern.node_start[i];
   pattern.node_row.resize(pattern.node_start[nodes]);
   pattern.node_offset.resize(pattern.node_start[nodes]);
   std::vector<int> fill(pattern.node_start.begin(), pattern.node_start.end() - 1);
   for (int k = 0; k < m; ++k)
-    if (carried[k])
-      for (int q = outer[k]; q < outer[k + 1]; q += size) {
-        const int t = fill[inner[q] / size]++;
-        pattern.node_row[t] = k;
-        pattern.node_offset[t] = q;
-      }
+    for (int q = outer[k]; q < outer[k + 1]; q += size) {
+      const int t = fill[inner[q] / size]++;
+      pattern.node_row[t] = k;
+      pattern.node_offset[t] = q;
+    }
 }
 
-/// S's structure (CSC, both triangles, the diagonal always present): carried rows k and l are
-/// coupled where they share a node. Columns are gathered unsorted and put in order by a
+/// S's structure (CSC, both triangles, the diagonal always present): rows k and l are coupled
+/// where they share a node. Columns are gathered unsorted and put in order by a
 /// transpose (S is symmetric: the transpose of its column lists is S, sorted), O(nnz).
-void build_s_structure(const RowMatrix& RB, int size, const std::vector<char>& carried,
-                       SchurPattern& pattern, Eigen::SparseMatrix<double>& S) {
+void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
+                       Eigen::SparseMatrix<double>& S) {
   const int m = static_cast<int>(RB.rows());
   const int* outer = RB.outerIndexPtr();
   const int* inner = RB.innerIndexPtr();
@@ -125,11 +123,10 @@ void build_s_structure(const RowMatrix& RB, int size, const std::vector<char>& c
   // rows).
   size_t visits = static_cast<size_t>(m);
   for (int l = 0; l < m; ++l)
-    if (carried[l])
-      for (int q = outer[l]; q < outer[l + 1]; q += size) {
-        const int node = inner[q] / size;
-        visits += static_cast<size_t>(pattern.node_start[node + 1] - pattern.node_start[node]);
-      }
+    for (int q = outer[l]; q < outer[l + 1]; q += size) {
+      const int node = inner[q] / size;
+      visits += static_cast<size_t>(pattern.node_start[node + 1] - pattern.node_start[node]);
+    }
   std::vector<int> marker(m, -1), start(m + 1, 0);
   // Kept across builds: grown, never cleared (every entry read is written first).
   std::vector<int>& rows = pattern.visits;
@@ -140,16 +137,15 @@ void build_s_structure(const RowMatrix& RB, int size, const std::vector<char>& c
   for (int l = 0; l < m; ++l) {
     out[count++] = l;
     marker[l] = l;
-    if (carried[l])
-      for (int q = outer[l]; q < outer[l + 1]; q += size) {
-        const int node = inner[q] / size;
-        for (int t = pattern.node_start[node]; t < pattern.node_start[node + 1]; ++t) {
-          const int k = node_row[t];
-          out[count] = k;
-          count += marker[k] != l;
-          marker[k] = l;
-        }
+    for (int q = outer[l]; q < outer[l + 1]; q += size) {
+      const int node = inner[q] / size;
+      for (int t = pattern.node_start[node]; t < pattern.node_start[node + 1]; ++t) {
+        const int k = node_row[t];
+        out[count] = k;
+        count += marker[k] != l;
+        marker[k] = l;
       }
+    }
     start[l + 1] = static_cast<int>(count);
   }
   const long nnz = count;
@@ -180,13 +176,11 @@ void build_pattern(const StructuredHessian& h, SchurSystem& system) {
   const int m = static_cast<int>(R.rows());
   pattern.rows_outer.assign(R.outerIndexPtr(), R.outerIndexPtr() + m + 1);
   pattern.rows_inner.assign(R.innerIndexPtr(), R.innerIndexPtr() + R.nonZeros());
-  pattern.carried.resize(m);
-  for (int k = 0; k < m; ++k) pattern.carried[k] = h.weights[k] > 0;
   pattern.block_size = h.block_size;
   system.Ra = R;
   build_rb_structure(R, h.block_size, system.RB, pattern.block_of_entry);
-  build_incidence(system.RB, h.block_size, h.nodes(), pattern.carried, pattern);
-  build_s_structure(system.RB, h.block_size, pattern.carried, pattern, system.S);
+  build_incidence(system.RB, h.block_size, h.nodes(), pattern);
+  build_s_structure(system.RB, h.block_size, pattern, system.S);
   system.active.resize(m);
   for (int k = 0; k < m; ++k) system.active[k] = k;
   pattern.valid = true;
@@ -199,12 +193,7 @@ bool same_structure(const SchurPattern& pattern, const StructuredHessian& h) {
          static_cast<long>(pattern.rows_outer.size()) == R.rows() + 1 &&
          static_cast<long>(pattern.rows_inner.size()) == R.nonZeros() &&
          std::equal(pattern.rows_outer.begin(), pattern.rows_outer.end(), R.outerIndexPtr()) &&
-         std::equal(pattern.rows_inner.begin(), pattern.rows_inner.end(), R.innerIndexPtr()) &&
-         [&] {
-           for (int k = 0; k < R.rows(); ++k)
-             if (pattern.carried[k] != (h.weights[k] > 0)) return false;
-           return true;
-         }();
+         std::equal(pattern.rows_inner.begin(), pattern.rows_inner.end(), R.innerIndexPtr());
 }
 
 /// Ra = R with the rows of weight 0 zeroed; RB = Ra B^{-1}, node block by node block.
@@ -269,7 +258,6 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
         v[inner[e] % size] = ra[e];
         any = any || ra[e] != 0.0;
       }
-      if (!pattern.carried[l]) continue;  // not among the node's rows
       int t = next_at_node[node]++;
       assert(rows[t] == l);
       if (!any) continue;

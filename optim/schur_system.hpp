@@ -6,11 +6,12 @@
 // one unknown per row the system carries. Requires extra = 0.
 //
 // The system carries every row of R: the active ones (w > 0) and the rows of weight 0 a caller
-// keeps in R so that the rows (and the size of S) stay fixed while its active set changes. A
-// row of weight 0 is an identity row of S without couplings (its entries of R_a and R_a B^{-1}
-// are stored as exact zeros), so lambda_k = 0 there and the other unknowns equal those of the
-// system without it. Identity rows add no fill; a fixed size lets the Cholesky keep its
-// fill-reducing ordering (SparseCholesky).
+// keeps in R so that the rows (and the structure of S) stay fixed while its active set
+// changes. A row of weight 0 is an identity row of S whose couplings are exact zeros (its
+// entries of R_a and R_a B^{-1} are stored as exact zeros), so lambda_k = 0 there and the
+// other unknowns equal those of the system without it. S's structure depends on R's structure
+// only, not on the weights: a row that enters or leaves the active set keeps the symbolic
+// analysis (the zeros add fill where the row couples).
 //
 // S is formed directly from the rows, S_kl = sum over shared nodes i of r_k,i^T B_i^{-1} r_l,i
 // (B^{-1} is block diagonal), without generic sparse products: the pattern (S, the node-to-row
@@ -27,7 +28,6 @@ namespace ipsph {
 /// The structure S was last formed on (internal to form_schur_system; kept with the system).
 struct SchurPattern {
   std::vector<int> rows_outer, rows_inner;  // the structure of R it was built for
-  std::vector<char> carried;                // per row of R: w > 0 (coupled), else an identity row
   int block_size = 0;
   std::vector<int> node_start;             // incidence: rows touching node i, ascending,
   std::vector<int> node_row, node_offset;  // with the offset of node i's block in RB's row

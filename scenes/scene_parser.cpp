@@ -223,7 +223,7 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "model_row_weight", "monotone_row_weight", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "search_skin", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "bulk_model",
+         "neighbor_skin", "search_skin", "pattern_skin", "pattern_margin", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "bulk_model",
          "pcg_tolerance"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
@@ -251,6 +251,8 @@ class SceneParser {
     reader.number("numerical_viscosity", settings.numerical_viscosity, Bound::non_negative);
     reader.number("neighbor_skin", settings.neighbor_skin, Bound::non_negative);
     reader.number("search_skin", settings.search_skin, Bound::non_negative);
+    reader.number("pattern_skin", settings.pattern_skin, Bound::non_negative);
+    reader.number("pattern_margin", settings.pattern_margin, Bound::non_negative);
   }
 
   ValidationSpec parse_validation(const json& value) const {

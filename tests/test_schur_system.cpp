@@ -3,8 +3,9 @@
 //      at the potential's block sizes (2, 3) and at the others (1, 4, partial node blocks);
 //  (b) fixed rows (every particle's row carried, the inactive ones with weight 0) give bitwise
 //      the values of a freshly formed S on the fresh pattern's entries and identity rows
-//      without couplings for the others; the step and the multipliers agree, those of the
-//      identity rows exactly 0;
+//      whose couplings are exact zeros for the others; the step and the multipliers agree,
+//      those of the identity rows exactly 0; S's structure does not depend on the weights (a
+//      row entering or leaving the active set keeps the pattern);
 //  (c) refilling the values on an unchanged structure reuses the pattern (and the Cholesky's
 //      symbolic analysis) and gives bitwise what a fresh formation gives.
 
@@ -129,11 +130,10 @@ TYPED_TEST(Schur, StepFixedPatternGivesTheFreshValues) {
       if (fresh_of[k] >= 0 && fresh_of[l] >= 0) {
         EXPECT_EQ(it.value(), fresh.S.coeff(fresh_of[k], fresh_of[l])) << k << " " << l;
       } else {
-        EXPECT_EQ(k, l) << "an identity row couples to nothing";
-        EXPECT_EQ(it.value(), 1.0);
+        EXPECT_EQ(it.value(), k == l ? 1.0 : 0.0) << "an identity row's couplings are zeros";
       }
     }
-  EXPECT_EQ(fixed.S.nonZeros(), fresh.S.nonZeros() + (mp - m));
+  EXPECT_GT(fixed.S.nonZeros(), fresh.S.nonZeros() + (mp - m)) << "the zero couplings are kept";
   // Every entry of the fresh S is in the fixed pattern.
   for (int l = 0; l < m; ++l)
     for (Eigen::SparseMatrix<double>::InnerIterator it(fresh.S, l); it; ++it)
@@ -154,6 +154,95 @@ TYPED_TEST(Schur, StepFixedPatternGivesTheFreshValues) {
       EXPECT_NEAR(lambda_fixed[k], lambda_fresh[fresh_of[k]],
                   1e-12 * lambda_fresh.lpNorm<Eigen::Infinity>());
   }
+}
+
+TYPED_TEST(Schur, TheStructureDoesNotDependOnTheWeights) {
+  constexpr int Dim = TypeParam::value;
+  const SchurCase<Dim> c;
+  std::vector<int> padded_of;
+  const StructuredHessian padded = c.padded(padded_of);
+  // Rows swap roles: every other active row leaves, every inactive one enters.
+  StructuredHessian swapped = padded;
+  int entered = 0, left = 0;
+  for (int k = 0; k < swapped.weights.size(); ++k) {
+    if (swapped.weights[k] == 0) swapped.weights[k] = 1e-3 * (1 + k), ++entered;
+    else if (k % 2 == 0) swapped.weights[k] = 0, ++left;
+  }
+  ASSERT_GT(entered, 0);
+  ASSERT_GT(left, 0);
+  SchurSystem kept, fresh;
+  form_schur_system(padded, kept);
+  form_schur_system(swapped, kept);
+  form_schur_system(swapped, fresh);
+  EXPECT_EQ(kept.pattern_builds, 1) << "a change of weights rebuilt the pattern";
+  ASSERT_EQ(kept.S.nonZeros(), fresh.S.nonZeros());
+  for (long p = 0; p < fresh.S.nonZeros(); ++p) {
+    EXPECT_EQ(kept.S.innerIndexPtr()[p], fresh.S.innerIndexPtr()[p]);
+    EXPECT_EQ(kept.S.valuePtr()[p], fresh.S.valuePtr()[p]) << p;
+  }
+}
+
+/// The potential's Hessian at x with the rows' pattern on (pattern_skin > 0) or off.
+template <int Dim>
+struct PatternedPotential {
+  IncrementalPotential<Dim> potential;
+  PatternedPotential(const World<Dim>& world, const Points<Dim>& x, double skin)
+      : potential(world, [&] {
+          PotentialSettings settings;
+          settings.bulk.bulk_modulus = 1e6;
+          settings.bulk.pattern_skin = skin;
+          settings.bulk.pattern_margin = 0.01;
+          return settings;
+        }()) {
+    potential.begin_step(x, Points<Dim>::Zero(Dim, x.cols()), 0.005, 0.005);
+  }
+  StructuredHessian hessian(const Points<Dim>& x) {
+    StructuredHessian h;
+    potential.hessian(x, h);
+    return h;
+  }
+};
+
+bool same_structure(const StructuredHessian& a, const StructuredHessian& b) {
+  return a.rows.rows() == b.rows.rows() && a.rows.nonZeros() == b.rows.nonZeros() &&
+         std::equal(a.rows.outerIndexPtr(), a.rows.outerIndexPtr() + a.rows.rows() + 1, b.rows.outerIndexPtr()) &&
+         std::equal(a.rows.innerIndexPtr(), a.rows.innerIndexPtr() + a.rows.nonZeros(), b.rows.innerIndexPtr());
+}
+
+TYPED_TEST(Schur, TheBulkRowsKeepTheirStructureWithinAStep) {
+  constexpr int Dim = TypeParam::value;
+  const SchurCase<Dim> c;
+  PatternedPotential<Dim> patterned(c.world, c.x, 0.1), plain(c.world, c.x, 0.0);
+  // Moves within the pattern's skin: pairs and rows change, the patterned structure does not.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> jitter(0.0, 0.002 * c.world.support_radius());
+  Points<Dim> y = c.x;
+  StructuredHessian first = patterned.hessian(y), plain_first = plain.hessian(y);
+  int plain_changes = 0;
+  for (int move = 0; move < 4; ++move) {
+    for (int k = 0; k < y.size(); ++k) y.data()[k] += jitter(rng);
+    const StructuredHessian h = patterned.hessian(y), reference = plain.hessian(y);
+    EXPECT_TRUE(same_structure(h, first)) << "move " << move;
+    plain_changes += !same_structure(reference, plain_first);
+    plain_first = reference;
+    // The same matrix: the pattern's extra entries and rows are zeros.
+    const Eigen::MatrixXd H = Eigen::MatrixXd(assemble_hessian(h));
+    const Eigen::MatrixXd H_plain = Eigen::MatrixXd(assemble_hessian(reference));
+    EXPECT_LT((H - H_plain).lpNorm<Eigen::Infinity>(), 1e-14 * H_plain.lpNorm<Eigen::Infinity>());
+    EXPECT_GE(h.rows.rows(), reference.rows.rows());
+  }
+  EXPECT_GT(plain_changes, 0) << "the moves changed no pair or row: the case tests nothing";
+  EXPECT_EQ(patterned.potential.bulk().pattern_growths(), 1);
+  // A move beyond the skin grows the pattern, which still gives the same matrix.
+  for (int k = 0; k < y.size(); ++k) y.data()[k] += 100 * jitter(rng);
+  const StructuredHessian h = patterned.hessian(y), reference = plain.hessian(y);
+  EXPECT_EQ(patterned.potential.bulk().pattern_growths(), 2);
+  EXPECT_LT((Eigen::MatrixXd(assemble_hessian(h)) - Eigen::MatrixXd(assemble_hessian(reference))).lpNorm<Eigen::Infinity>(),
+            1e-14 * Eigen::MatrixXd(assemble_hessian(reference)).lpNorm<Eigen::Infinity>());
+  // A new step starts a new pattern.
+  patterned.potential.begin_step(y, Points<Dim>::Zero(Dim, y.cols()), 0.005, 0.005);
+  patterned.hessian(y);
+  EXPECT_EQ(patterned.potential.bulk().pattern_growths(), 3);
 }
 
 TYPED_TEST(Schur, RefillReusesThePattern) {

@@ -42,6 +42,8 @@ PotentialSettings potential_settings(const Scene& scene, bool linearized) {
   p.bulk.model_row_weight = scene.ip.model_row_weight;
   p.bulk.monotone_row_weight = scene.ip.monotone_row_weight;
   p.bulk.boundary_energy = scene.ip.boundary_energy;
+  p.bulk.pattern_skin = scene.ip.pattern_skin;
+  p.bulk.pattern_margin = scene.ip.pattern_margin;
   p.hessian_mode = hessian_mode(scene.ip.hessian);
   p.barrier_distance = scene.ip.barrier_distance;
   p.barrier_stiffness = scene.ip.barrier_stiffness;

@@ -35,7 +35,12 @@ class PotentialProblem : public Problem {
     row_owner_ = h.row_owner;
     const ParticleState<Dim>& state = potential_.state_at(as_points<Dim>(x));
     linearization_density_ = state.density;
-    if (tracing_) last_change_ = changes_.next(h.row_owner, state.fluid_neighbors);
+    if (tracing_) {
+      std::vector<int> active;  // rows of weight 0 hold a pattern, not a constraint
+      for (size_t k = 0; k < h.row_owner.size(); ++k)
+        if (h.weights[static_cast<long>(k)] > 0) active.push_back(h.row_owner[k]);
+      last_change_ = changes_.next(active, state.fluid_neighbors);
+    }
   }
   /// Diagnostics: count active-set and neighbour changes between linearization points.
   void set_tracing(bool on) { tracing_ = on; }
