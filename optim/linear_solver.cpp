@@ -179,9 +179,11 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
                     std::equal(inner_.begin(), inner_.end(), A.innerIndexPtr());
   if (!same) {
     const auto start = Clock::now();
-    const bool resized = static_cast<int>(inverse_.size()) != n;
-    const bool carried = resized && tags && carry_order(A, *tags);
-    const bool fresh = resized && !carried;
+    // Other rows than the ordering's: another size, or (across steps) the same size with
+    // other owners.
+    const bool other_rows = static_cast<int>(inverse_.size()) != n || (tags && *tags != tags_);
+    const bool carried = other_rows && tags && carry_order(A, *tags);
+    const bool fresh = other_rows && !carried;
     if (fresh) order(A);
     timings.orderings += fresh;
     timings.carried_orderings += carried;

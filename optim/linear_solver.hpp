@@ -50,6 +50,15 @@ struct LinearSolveTimings {
   }
 };
 
+/// The fill-reducing ordering a SparseCholesky carries from one factorization to the next:
+/// what a resumed run must restore to repeat the steps of an uninterrupted one.
+struct CholeskyOrdering {
+  std::vector<int> inverse;  // position of every row in the ordering (empty: none yet)
+  std::vector<int> tags;     // the rows' tags it was made for
+  double ordered_lnz = 0;    // nnz(L) right after the last fresh ordering
+  int ordered_n = 0;         // and the size then
+};
+
 /// CHOLMOD Cholesky of a sparse SPD matrix with symbolic-analysis reuse: supernodal LL^T
 /// (BLAS-3) where CHOLMOD predicts it pays, simplicial for small sparse factors, which measured
 /// 30 % faster on 10^3-particle Schur systems.
@@ -78,6 +87,15 @@ class SparseCholesky {
     analysed_ = false;
     inverse_.clear();
     tags_.clear();
+  }
+  CholeskyOrdering ordering() const { return {inverse_, tags_, ordered_lnz_, ordered_n_}; }
+  /// Takes `o` as the ordering carried into the next factorization (which analyses afresh).
+  void restore_ordering(const CholeskyOrdering& o) {
+    forget_ordering();
+    inverse_ = o.inverse;
+    tags_ = o.tags;
+    ordered_lnz_ = o.ordered_lnz;
+    ordered_n_ = o.ordered_n;
   }
 
  private:
@@ -109,9 +127,16 @@ class NewtonStepSolver {
   /// Throws std::runtime_error if the factorization fails.
   virtual Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                                 Eigen::VectorXd* multipliers, LinearSolveTimings& timings) = 0;
-  /// A new minimization begins (a time step): what a method carries from one solve to the
-  /// next may depend on this minimization's solves only (a resumed run repeats them).
+  /// A new minimization begins (a time step). What a method carries from one minimization to
+  /// the next is its ordering only, which a resumed run restores (below).
   virtual void begin_minimization() {}
+  /// The fill-reducing ordering carried from solve to solve, across minimizations (empty for a
+  /// method without one), and its restoration into a fresh solver: a resumed run then takes the
+  /// steps of the uninterrupted one. Forgetting it is for rows whose tags changed meaning (the
+  /// particles were renumbered).
+  virtual CholeskyOrdering ordering() const { return {}; }
+  virtual void restore_ordering(const CholeskyOrdering&) {}
+  virtual void forget_ordering() {}
 };
 
 class FullCholeskyStep : public NewtonStepSolver {
@@ -119,6 +144,9 @@ class FullCholeskyStep : public NewtonStepSolver {
   std::string name() const override { return "full"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+  CholeskyOrdering ordering() const override { return cholesky_.ordering(); }
+  void restore_ordering(const CholeskyOrdering& o) override { cholesky_.restore_ordering(o); }
+  void forget_ordering() override { cholesky_.forget_ordering(); }
 
  private:
   SparseCholesky cholesky_;
@@ -129,9 +157,10 @@ class SchurCholeskyStep : public NewtonStepSolver {
   std::string name() const override { return "schur"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
-  /// The ordering is carried between the solves of one minimization only: a run resumed at a
-  /// step takes the same steps as the uninterrupted one.
-  void begin_minimization() override { cholesky_.forget_ordering(); }
+  /// The ordering is carried from step to step by the rows' owners (the particles and samples).
+  CholeskyOrdering ordering() const override { return cholesky_.ordering(); }
+  void restore_ordering(const CholeskyOrdering& o) override { cholesky_.restore_ordering(o); }
+  void forget_ordering() override { cholesky_.forget_ordering(); }
 
  private:
   SchurSystem system_;

@@ -80,6 +80,7 @@ class ProjectedNewton {
 
   NewtonSettings& settings() { return settings_; }
   const NewtonStepSolver& linear_solver() const { return *linear_; }
+  NewtonStepSolver& linear_solver() { return *linear_; }
 
   /// Minimizes from a feasible x (E(x) finite); x is overwritten with the result.
   NewtonReport minimize(Problem& problem, Eigen::VectorXd& x);

@@ -72,6 +72,9 @@ TEST_P(Resume, FromTheLastCheckpointRedoesTheEndExactly) {
   ASSERT_EQ(run_scene(coarse_dam_break(GetParam(), a)).exit_code, exit_ok);
   const nlohmann::json state = read_checkpoint(a);
   EXPECT_NEAR(state["tally"]["t"].get<double>(), 0.09, 0.01);
+  if (GetParam() == "ip") {  // the linear solver's ordering, carried from step to step
+    EXPECT_FALSE(state["solver"]["ordering"]["inverse"].empty());
+  }
   fs::copy(a, b, fs::copy_options::recursive);
   RunOptions resume;
   resume.out_dir = b.string();

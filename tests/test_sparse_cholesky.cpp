@@ -1,7 +1,9 @@
 // Tests of SparseCholesky's ordering carried across a change of size (optim/linear_solver.hpp):
 // rows named by tags keep their place in the previous ordering and new rows are placed after
 // their last-ordered kept neighbour, without a fresh AMD ordering; the factorization stays
-// exact, whatever order the rows come in.
+// exact, whatever order the rows come in. Rows of the same count but other tags are carried
+// too (across time steps the rows change, not always their count), and an ordering restored
+// into a fresh solver (a resumed run) factorizes bit for bit as the solver it came from.
 
 #include <gtest/gtest.h>
 
@@ -74,6 +76,44 @@ TEST(SparseCholesky, TagsCarryTheOrderingAcrossAChangeOfSize) {
   ASSERT_TRUE(cholesky.factorize(A1, timings, &cloud.first));
   expect_solves(cholesky, A1);
   EXPECT_EQ(timings.orderings + timings.carried_orderings, 3);
+}
+
+TEST(SparseCholesky, OtherRowsOfTheSameCountAreCarriedByTheirTags) {
+  const Cloud cloud = make_cloud();
+  std::vector<int> other;  // 380 rows again, 20 of them other points
+  for (int i = 0; i < 400; ++i)
+    if (i % 20 != 11) other.push_back(i);
+  ASSERT_EQ(other.size(), cloud.first.size());
+  const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);
+  const Eigen::SparseMatrix<double> A3 = cloud_matrix(cloud.points, other, 0.08);
+  SparseCholesky cholesky;
+  LinearSolveTimings timings;
+  ASSERT_TRUE(cholesky.factorize(A1, timings, &cloud.first));
+  ASSERT_TRUE(cholesky.factorize(A3, timings, &other));
+  expect_solves(cholesky, A3);
+  EXPECT_EQ(timings.carried_orderings, 1) << "the old positions were reused for other rows";
+  EXPECT_EQ(cholesky.ordering().tags, other);
+}
+
+TEST(SparseCholesky, ARestoredOrderingFactorizesAsTheSolverItCameFrom) {
+  const Cloud cloud = make_cloud();
+  const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);
+  const Eigen::SparseMatrix<double> A2 = cloud_matrix(cloud.points, cloud.second, 0.08);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A2.rows(), 1.0, 2.0);
+  SparseCholesky original, restored, fresh;
+  LinearSolveTimings timings, restored_timings, fresh_timings;
+  ASSERT_TRUE(original.factorize(A1, timings, &cloud.first));
+  restored.restore_ordering(original.ordering());
+  ASSERT_TRUE(original.factorize(A2, timings, &cloud.second));
+  ASSERT_TRUE(restored.factorize(A2, restored_timings, &cloud.second));
+  ASSERT_TRUE(fresh.factorize(A2, fresh_timings, &cloud.second));
+  EXPECT_EQ(restored_timings.carried_orderings, 1);
+  EXPECT_EQ(restored.ordering().inverse, original.ordering().inverse);
+  const Eigen::VectorXd x = original.solve(b), y = restored.solve(b);
+  for (int i = 0; i < b.size(); ++i) EXPECT_EQ(x[i], y[i]) << i;
+  // Without it the ordering is AMD's own: another permutation, another round-off.
+  EXPECT_EQ(fresh_timings.orderings, 1);
+  EXPECT_NE(fresh.ordering().inverse, original.ordering().inverse);
 }
 
 TEST(SparseCholesky, WithoutTagsAChangeOfSizeOrdersAfresh) {

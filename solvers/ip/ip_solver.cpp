@@ -143,6 +143,11 @@ class IpSolver : public Solver<Dim> {
     StepEnergy energy;
     bool curvature = false;  // this step's line search starts at the probed parabola's minimizer
     try {
+      if (fluid.id != ordered_ids_) {
+        // The rows' owners are particle indices: renumbered particles make the ordering stale.
+        newton_.linear_solver().forget_ordering();
+        ordered_ids_ = fluid.id;
+      }
       const Points<Dim> velocity = viscous_velocity(x_old, dt);
       potential_.begin_step(x_old, velocity, dt, t + dt);
       problem_.begin_step();
@@ -225,12 +230,22 @@ class IpSolver : public Solver<Dim> {
     state["pressure"] = pressure_;
     state["multiplier_pressure"] = multiplier_pressure_;
     state["stats"] = stats_.to_json();
+    const CholeskyOrdering o = newton_.linear_solver().ordering();
+    state["ordering"] = {{"inverse", o.inverse}, {"tags", o.tags}, {"ordered_lnz", o.ordered_lnz},
+                         {"ordered_n", o.ordered_n}, {"particle_ids", ordered_ids_}};
   }
   void load_state(const nlohmann::json& state) override {
     characteristic_speed_ = state.at("characteristic_speed").get<double>();
     pressure_ = state.at("pressure").get<std::vector<double>>();
     multiplier_pressure_ = state.at("multiplier_pressure").get<bool>();
     stats_.from_json(state.at("stats"));
+    if (state.contains("ordering")) {
+      const nlohmann::json& o = state.at("ordering");
+      newton_.linear_solver().restore_ordering(
+          {o.at("inverse").get<std::vector<int>>(), o.at("tags").get<std::vector<int>>(),
+           o.at("ordered_lnz").get<double>(), o.at("ordered_n").get<int>()});
+      ordered_ids_ = o.at("particle_ids").get<std::vector<int>>();
+    }
   }
 
  private:
@@ -389,6 +404,7 @@ class IpSolver : public Solver<Dim> {
   std::unique_ptr<ViscosityEnergy<Dim>> viscosity_;
   double characteristic_speed_ = 1;
   std::vector<double> pressure_;
+  std::vector<int> ordered_ids_;  // the particle ids the linear solver's ordering was made for
   bool multiplier_pressure_ = false;
   IpStats stats_;
   double step_time_ = 0;
