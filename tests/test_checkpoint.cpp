@@ -45,8 +45,9 @@ void expect_same_run(const fs::path& a, const fs::path& b) {
   const nlohmann::json sa = nlohmann::json::parse(read_text(a / "summary.json"));
   const nlohmann::json sb = nlohmann::json::parse(read_text(b / "summary.json"));
   for (const char* key : {"status", "steps", "simulated_time", "max_density_error",
-                          "mean_density_error", "penetrations", "metrics"})
-    EXPECT_EQ(sa[key], sb[key]) << key;
+                          "mean_density_error", "penetrations", "metrics", "newton_iterations_total",
+                          "symbolic_analyses", "fresh_orderings", "carried_orderings"})
+    EXPECT_EQ(sa.value(key, nlohmann::json()), sb.value(key, nlohmann::json())) << key;
 }
 
 RunOptions coarse_dam_break(const std::string& solver, const fs::path& out) {

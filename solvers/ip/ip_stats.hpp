@@ -91,6 +91,7 @@ struct IpStats {
         {"line_search_failures", line_search_failures},
         {"cap_hits", cap_hits},
         {"analyses", analyses},
+        {"orderings", {orderings, carried_orderings}},
         {"presolve", {presolve_iterations, presolve_fallbacks}},
         {"viscosity_iterations", viscosity_iterations},
         {"cg_iterations", cg_iterations},
@@ -114,6 +115,8 @@ struct IpStats {
     line_search_failures = j.at("line_search_failures");
     cap_hits = j.at("cap_hits");
     analyses = j.at("analyses");
+    const std::vector<int> o = j.value("orderings", std::vector<int>{0, 0});  // absent in older checkpoints
+    orderings = o.at(0), carried_orderings = o.at(1);
     const std::vector<long> presolve = j.value("presolve", std::vector<long>{0, 0});
     presolve_iterations = presolve.at(0), presolve_fallbacks = static_cast<int>(presolve.at(1));
     viscosity_iterations = j.at("viscosity_iterations");
