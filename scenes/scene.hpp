@@ -128,7 +128,7 @@ struct IpSettings {
   bool monotone_active_set = true;   // a bulk row, once in a step's Hessian, stays for the step
   double neighbor_skin = 0;          // Verlet-list skin as a fraction of r_s (0: exact lists)
   double search_skin = 0.1;          // skin of the shared neighbour candidates (0: search each time)
-  double pattern_skin = 0.05;        // the rows' structure kept within a step: its pair skin (0: off)
+  double pattern_skin = 0.02;        // the rows' structure kept within a step: its pair skin (0: off)
   double pattern_margin = 0.01;      // ... and its rows: J < 1 + active_margin + pattern_margin
   bool trace_newton = false;         // write newton_trace.csv: one row per Newton iteration
   // The line search starts at the probed parabola's minimizer: always, never, or (auto) in
