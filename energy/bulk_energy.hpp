@@ -51,6 +51,7 @@ struct BulkSettings {
   // had. A pattern row that is not active has weight 0, and a pair beyond r_s carries
   // grad W = 0, so the Hessian is the same matrix; only its structure stays, and with it the
   // symbolic analysis of the linear solve (docs/performance.md, "A pattern kept within a step").
+  // The linearized bulk model (energy/linearized_bulk_energy.cpp) emits its own rows, without it.
   double pattern_skin = 0;
   double pattern_margin = 0;
 };

@@ -10,6 +10,7 @@
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Sparse>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -57,27 +58,41 @@ struct CholeskyOrdering {
   std::vector<int> tags;     // the rows' tags it was made for
   double ordered_lnz = 0;    // nnz(L) right after the last fresh ordering
   int ordered_n = 0;         // and the size then
+  std::uint64_t pattern = 0;  // a hash of the pattern last analysed (0: none)
+
+  /// inverse is a permutation of as many rows as there are tags (or both are empty).
+  bool consistent() const {
+    if (inverse.size() != tags.size()) return false;
+    std::vector<char> seen(inverse.size(), 0);
+    for (int k : inverse) {
+      if (k < 0 || k >= static_cast<int>(inverse.size()) || seen[k]) return false;
+      seen[k] = 1;
+    }
+    return true;
+  }
 };
 
 /// CHOLMOD Cholesky of a sparse SPD matrix with symbolic-analysis reuse: supernodal LL^T
 /// (BLAS-3) where CHOLMOD predicts it pays, simplicial for small sparse factors, which measured
 /// 30 % faster on 10^3-particle Schur systems.
 ///
-/// The fill-reducing ordering (AMD) is kept across pattern changes of a matrix of the same
-/// size: the Newton matrices of consecutive iterations differ by a few neighbour pairs, so the
-/// old ordering stays good, and a symbolic analysis in that ordering (CHOLMOD's natural
-/// ordering on P A P^T) costs a fraction of one that orders afresh. The ordering is recomputed
-/// when the size changes or the factor it gives has grown by more than `reorder_growth` over
-/// the factor right after ordering (docs/performance.md, "Direct path").
+/// The fill-reducing ordering (AMD) is kept across pattern changes: the Newton matrices of
+/// consecutive iterations and steps differ by a few neighbour pairs and rows, so the old
+/// ordering stays good, and a symbolic analysis in that ordering (CHOLMOD's natural ordering on
+/// P A P^T) costs a fraction of one that orders afresh. Where the rows change (another size, or
+/// other tags) it is carried by the rows' tags; it is recomputed where there are no tags to
+/// carry it by, or where the factor it gives has grown by more than `reorder_growth` over the
+/// factor right after ordering (docs/performance.md, "Direct path" and "A pattern kept within a
+/// step").
 class SparseCholesky {
  public:
   static constexpr double reorder_growth = 1.25;
 
   /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD. `tags`
-  /// (optional, one per row, unique) name A's rows across calls: when A's size changes, the
-  /// rows kept keep their place in the previous ordering and each new row goes right after its
-  /// last-ordered kept neighbour, instead of a fresh AMD ordering (which still follows if the
-  /// factor has grown by reorder_growth per row since the last one).
+  /// (optional, one per row, unique) name A's rows across calls: when A's rows change (its size
+  /// or its tags), the rows kept keep their place in the previous ordering and each new row goes
+  /// right after its last-ordered kept neighbour, instead of a fresh AMD ordering (which still
+  /// follows if the factor has grown by reorder_growth per row since the last one).
   bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings,
                  const std::vector<int>* tags = nullptr);
   Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
@@ -87,15 +102,19 @@ class SparseCholesky {
     analysed_ = false;
     inverse_.clear();
     tags_.clear();
+    restored_pattern_ = 0;
   }
-  CholeskyOrdering ordering() const { return {inverse_, tags_, ordered_lnz_, ordered_n_}; }
-  /// Takes `o` as the ordering carried into the next factorization (which analyses afresh).
+  CholeskyOrdering ordering() const;
+  /// Takes `o` as the ordering carried into the next factorization. That factorization analyses
+  /// afresh; where its pattern is the one `o` was last analysed on, the analysis only repeats
+  /// the saved solver's and is not counted (timings.analyses stays what the saved solver's was).
   void restore_ordering(const CholeskyOrdering& o) {
     forget_ordering();
     inverse_ = o.inverse;
     tags_ = o.tags;
     ordered_lnz_ = o.ordered_lnz;
     ordered_n_ = o.ordered_n;
+    restored_pattern_ = o.pattern;
   }
 
  private:
@@ -116,6 +135,7 @@ class SparseCholesky {
   double ordered_lnz_ = 0;
   int ordered_n_ = 0;               // size of A at the last fresh ordering
   std::vector<int> tags_;           // the tags of the rows last analysed
+  std::uint64_t restored_pattern_ = 0;  // restore_ordering's pattern, until the next analysis
 };
 
 class NewtonStepSolver {
@@ -127,8 +147,10 @@ class NewtonStepSolver {
   /// Throws std::runtime_error if the factorization fails.
   virtual Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                                 Eigen::VectorXd* multipliers, LinearSolveTimings& timings) = 0;
-  /// A new minimization begins (a time step). What a method carries from one minimization to
-  /// the next is its ordering only, which a resumed run restores (below).
+  /// A new minimization begins (a time step). The direct methods carry only their ordering from
+  /// one minimization to the next, which a resumed run restores (below); the pcg path's warm
+  /// start is not restored, so a resumed pcg run agrees with the uninterrupted one to CG's
+  /// tolerance, not bit for bit.
   virtual void begin_minimization() {}
   /// The fill-reducing ordering carried from solve to solve, across minimizations (empty for a
   /// method without one), and its restoration into a fresh solver: a resumed run then takes the
@@ -139,32 +161,33 @@ class NewtonStepSolver {
   virtual void forget_ordering() {}
 };
 
-class FullCholeskyStep : public NewtonStepSolver {
+/// The direct methods: one SparseCholesky, whose ordering is carried from step to step.
+class CholeskyStep : public NewtonStepSolver {
+ public:
+  CholeskyOrdering ordering() const override { return cholesky_.ordering(); }
+  void restore_ordering(const CholeskyOrdering& o) override { cholesky_.restore_ordering(o); }
+  void forget_ordering() override { cholesky_.forget_ordering(); }
+
+ protected:
+  SparseCholesky cholesky_;
+};
+
+class FullCholeskyStep : public CholeskyStep {
  public:
   std::string name() const override { return "full"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
-  CholeskyOrdering ordering() const override { return cholesky_.ordering(); }
-  void restore_ordering(const CholeskyOrdering& o) override { cholesky_.restore_ordering(o); }
-  void forget_ordering() override { cholesky_.forget_ordering(); }
-
- private:
-  SparseCholesky cholesky_;
 };
 
-class SchurCholeskyStep : public NewtonStepSolver {
+/// Its rows are tagged by their owners (the particles and samples), which carry the ordering.
+class SchurCholeskyStep : public CholeskyStep {
  public:
   std::string name() const override { return "schur"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
-  /// The ordering is carried from step to step by the rows' owners (the particles and samples).
-  CholeskyOrdering ordering() const override { return cholesky_.ordering(); }
-  void restore_ordering(const CholeskyOrdering& o) override { cholesky_.restore_ordering(o); }
-  void forget_ordering() override { cholesky_.forget_ordering(); }
 
  private:
   SchurSystem system_;
-  SparseCholesky cholesky_;
   std::vector<int> tags_;  // the owner of each unknown of S
 };
 

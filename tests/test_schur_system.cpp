@@ -13,6 +13,7 @@
 
 #include <Eigen/Dense>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "energy/incremental_potential.hpp"
@@ -186,9 +187,11 @@ TYPED_TEST(Schur, TheStructureDoesNotDependOnTheWeights) {
 template <int Dim>
 struct PatternedPotential {
   IncrementalPotential<Dim> potential;
-  PatternedPotential(const World<Dim>& world, const Points<Dim>& x, double skin)
+  PatternedPotential(const World<Dim>& world, const Points<Dim>& x, double skin,
+                     HessianMode mode = HessianMode::gauss_newton)
       : potential(world, [&] {
           PotentialSettings settings;
+          settings.hessian_mode = mode;
           settings.bulk.bulk_modulus = 1e6;
           settings.bulk.pattern_skin = skin;
           settings.bulk.pattern_margin = 0.01;
@@ -203,6 +206,13 @@ struct PatternedPotential {
   }
 };
 
+/// |H_a - H_b|_inf <= 1e-14 |H_b|_inf for the assembled Hessians.
+void expect_same_matrix(const StructuredHessian& a, const StructuredHessian& b, const std::string& what) {
+  const Eigen::MatrixXd A = Eigen::MatrixXd(assemble_hessian(a)), B = Eigen::MatrixXd(assemble_hessian(b));
+  EXPECT_LT((A - B).lpNorm<Eigen::Infinity>(), 1e-14 * B.lpNorm<Eigen::Infinity>()) << what;
+}
+
+/// The rows' structure of two Hessians (their R's outer and inner indices) is the same.
 bool same_structure(const StructuredHessian& a, const StructuredHessian& b) {
   return a.rows.rows() == b.rows.rows() && a.rows.nonZeros() == b.rows.nonZeros() &&
          std::equal(a.rows.outerIndexPtr(), a.rows.outerIndexPtr() + a.rows.rows() + 1, b.rows.outerIndexPtr()) &&
@@ -226,9 +236,7 @@ TYPED_TEST(Schur, TheBulkRowsKeepTheirStructureWithinAStep) {
     plain_changes += !same_structure(reference, plain_first);
     plain_first = reference;
     // The same matrix: the pattern's extra entries and rows are zeros.
-    const Eigen::MatrixXd H = Eigen::MatrixXd(assemble_hessian(h));
-    const Eigen::MatrixXd H_plain = Eigen::MatrixXd(assemble_hessian(reference));
-    EXPECT_LT((H - H_plain).lpNorm<Eigen::Infinity>(), 1e-14 * H_plain.lpNorm<Eigen::Infinity>());
+    expect_same_matrix(h, reference, "move " + std::to_string(move));
     EXPECT_GE(h.rows.rows(), reference.rows.rows());
   }
   EXPECT_GT(plain_changes, 0) << "the moves changed no pair or row: the case tests nothing";
@@ -237,8 +245,12 @@ TYPED_TEST(Schur, TheBulkRowsKeepTheirStructureWithinAStep) {
   for (int k = 0; k < y.size(); ++k) y.data()[k] += 100 * jitter(rng);
   const StructuredHessian h = patterned.hessian(y), reference = plain.hessian(y);
   EXPECT_EQ(patterned.potential.bulk().pattern_growths(), 2);
-  EXPECT_LT((Eigen::MatrixXd(assemble_hessian(h)) - Eigen::MatrixXd(assemble_hessian(reference))).lpNorm<Eigen::Infinity>(),
-            1e-14 * Eigen::MatrixXd(assemble_hessian(reference)).lpNorm<Eigen::Infinity>());
+  expect_same_matrix(h, reference, "after the pattern grew");
+  // The models with pair blocks (the full path's) on the pattern: the same matrix too.
+  for (HessianMode mode : {HessianMode::projected, HessianMode::lumped}) {
+    PatternedPotential<Dim> patterned_mode(c.world, y, 0.1, mode), plain_mode(c.world, y, 0.0, mode);
+    expect_same_matrix(patterned_mode.hessian(y), plain_mode.hessian(y), "pair-block model");
+  }
   // A new step starts a new pattern.
   patterned.potential.begin_step(y, Points<Dim>::Zero(Dim, y.cols()), 0.005, 0.005);
   patterned.hessian(y);

@@ -116,6 +116,41 @@ TEST(SparseCholesky, ARestoredOrderingFactorizesAsTheSolverItCameFrom) {
   EXPECT_NE(fresh.ordering().inverse, original.ordering().inverse);
 }
 
+TEST(SparseCholesky, ARestoredSolverRepeatsTheAnalysisOfAnUnchangedPatternUncounted) {
+  // A resume at a step whose first matrix has the last one's pattern: the saved solver reuses
+  // its analysis, the restored one must analyse, and counts it as the saved solver did (none).
+  const Cloud cloud = make_cloud();
+  const Eigen::SparseMatrix<double> A = cloud_matrix(cloud.points, cloud.first, 0.08);
+  Eigen::SparseMatrix<double> B = A;  // new values, same pattern
+  B.diagonal() *= 1.5;
+  SparseCholesky original, restored;
+  LinearSolveTimings timings, restored_timings;
+  ASSERT_TRUE(original.factorize(A, timings, &cloud.first));
+  const CholeskyOrdering saved = original.ordering();
+  EXPECT_TRUE(saved.consistent());
+  EXPECT_NE(saved.pattern, 0u);
+  restored.restore_ordering(saved);
+  ASSERT_TRUE(original.factorize(B, timings, &cloud.first));
+  ASSERT_TRUE(restored.factorize(B, restored_timings, &cloud.first));
+  EXPECT_EQ(timings.analyses, 1);
+  EXPECT_EQ(restored_timings.analyses, 0) << "the repeated analysis was counted";
+  EXPECT_EQ(restored_timings.orderings + restored_timings.carried_orderings, 0);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(B.rows(), 1.0, 2.0);
+  const Eigen::VectorXd x = original.solve(b), y = restored.solve(b);
+  for (int i = 0; i < b.size(); ++i) EXPECT_EQ(x[i], y[i]) << i;
+  // Another pattern after a restore is a new analysis.
+  SparseCholesky other;
+  LinearSolveTimings other_timings;
+  other.restore_ordering(saved);
+  const Eigen::SparseMatrix<double> C = cloud_matrix(cloud.points, cloud.first, 0.09);
+  ASSERT_TRUE(other.factorize(C, other_timings, &cloud.first));
+  EXPECT_EQ(other_timings.analyses, 1);
+  // A broken ordering is not consistent.
+  CholeskyOrdering broken = saved;
+  broken.inverse[0] = broken.inverse[1];
+  EXPECT_FALSE(broken.consistent());
+}
+
 TEST(SparseCholesky, WithoutTagsAChangeOfSizeOrdersAfresh) {
   const Cloud cloud = make_cloud();
   const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);

@@ -33,8 +33,21 @@ HessianMode hessian_mode(IpHessianModel model) {
   throw std::invalid_argument("unknown hessian model");
 }
 
-/// The potential's settings; `linearized` selects the linearized bulk term.
-PotentialSettings potential_settings(const Scene& scene, bool linearized) {
+/// Fluid particles from which `linear = "auto"` takes the iterative path (docs/performance.md,
+/// "Iterative path": the measured crossover of schur and pcg on the 2D dam break).
+constexpr long pcg_crossover_particles = 50000;
+
+/// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
+std::string linear_name(const Scene& scene, long particles) {
+  if (scene.ip.hessian == IpHessianModel::projected) return to_string(IpLinearSolve::full);
+  if (scene.ip.linear != IpLinearSolve::automatic) return to_string(scene.ip.linear);
+  return to_string(particles >= pcg_crossover_particles ? IpLinearSolve::pcg : IpLinearSolve::schur);
+}
+
+/// The potential's settings; `linearized` selects the linearized bulk term, `linear` names the
+/// linear path (the pcg path gets no row pattern: its AMG setup runs at every solve anyway,
+/// and its stop tolerance and warm start count the rows).
+PotentialSettings potential_settings(const Scene& scene, bool linearized, const std::string& linear) {
   PotentialSettings p;
   p.bulk.bulk_modulus = scene.fluid.bulk_modulus;
   p.bulk.compression_only = scene.ip.compression_only;
@@ -42,7 +55,7 @@ PotentialSettings potential_settings(const Scene& scene, bool linearized) {
   p.bulk.model_row_weight = scene.ip.model_row_weight;
   p.bulk.monotone_row_weight = scene.ip.monotone_row_weight;
   p.bulk.boundary_energy = scene.ip.boundary_energy;
-  p.bulk.pattern_skin = scene.ip.pattern_skin;
+  p.bulk.pattern_skin = linear == to_string(IpLinearSolve::pcg) ? 0.0 : scene.ip.pattern_skin;
   p.bulk.pattern_margin = scene.ip.pattern_margin;
   p.hessian_mode = hessian_mode(scene.ip.hessian);
   p.barrier_distance = scene.ip.barrier_distance;
@@ -63,17 +76,6 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
   report.hessian_s += pre.hessian_s;
   report.line_search_s += pre.line_search_s;
   report.linear.add(pre.linear);
-}
-
-/// Fluid particles from which `linear = "auto"` takes the iterative path (docs/performance.md,
-/// "Iterative path": the measured crossover of schur and pcg on the 2D dam break).
-constexpr long pcg_crossover_particles = 50000;
-
-/// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
-std::string linear_name(const Scene& scene, long particles) {
-  if (scene.ip.hessian == IpHessianModel::projected) return to_string(IpLinearSolve::full);
-  if (scene.ip.linear != IpLinearSolve::automatic) return to_string(scene.ip.linear);
-  return to_string(particles >= pcg_crossover_particles ? IpLinearSolve::pcg : IpLinearSolve::schur);
 }
 
 /// The PCG step's tolerance: a residual in the volume ratio per row, a fraction of eps_rho.
@@ -103,7 +105,8 @@ class IpSolver : public Solver<Dim> {
       : world_(world),
         settings_(scene.ip),
         dt_(dt > 0 ? dt : scene.ip.dt),
-        potential_(world, potential_settings(scene, scene.ip.bulk_model == IpBulkModel::linearized)),
+        potential_(world, potential_settings(scene, scene.ip.bulk_model == IpBulkModel::linearized,
+                                             linear_name(scene, world.fluid.size()))),
         newton_(NewtonSettings{},
                 make_newton_step_solver(linear_name(scene, world.fluid.size()), linear_settings(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
@@ -115,7 +118,8 @@ class IpSolver : public Solver<Dim> {
       };
     }
     if (settings_.bulk_model == IpBulkModel::hybrid) {
-      linearized_ = std::make_unique<IncrementalPotential<Dim>>(world, potential_settings(scene, true));
+      linearized_ = std::make_unique<IncrementalPotential<Dim>>(
+          world, potential_settings(scene, true, linear_name(scene, world.fluid.size())));
       linearized_problem_ = std::make_unique<PotentialProblem<Dim>>(*linearized_, 0.0);
     }
     characteristic_speed_ = characteristic_speed(world, dt_);
@@ -232,7 +236,7 @@ class IpSolver : public Solver<Dim> {
     state["stats"] = stats_.to_json();
     const CholeskyOrdering o = newton_.linear_solver().ordering();
     state["ordering"] = {{"inverse", o.inverse}, {"tags", o.tags}, {"ordered_lnz", o.ordered_lnz},
-                         {"ordered_n", o.ordered_n}, {"particle_ids", ordered_ids_}};
+                         {"ordered_n", o.ordered_n}, {"pattern", o.pattern}, {"particle_ids", ordered_ids_}};
   }
   void load_state(const nlohmann::json& state) override {
     characteristic_speed_ = state.at("characteristic_speed").get<double>();
@@ -241,9 +245,12 @@ class IpSolver : public Solver<Dim> {
     stats_.from_json(state.at("stats"));
     if (state.contains("ordering")) {
       const nlohmann::json& o = state.at("ordering");
-      newton_.linear_solver().restore_ordering(
-          {o.at("inverse").get<std::vector<int>>(), o.at("tags").get<std::vector<int>>(),
-           o.at("ordered_lnz").get<double>(), o.at("ordered_n").get<int>()});
+      CholeskyOrdering ordering{o.at("inverse").get<std::vector<int>>(), o.at("tags").get<std::vector<int>>(),
+                                o.at("ordered_lnz").get<double>(), o.at("ordered_n").get<int>(),
+                                o.value("pattern", std::uint64_t{0})};
+      if (!ordering.consistent())
+        throw std::runtime_error("checkpoint: the linear solver's ordering is not a permutation of its rows");
+      newton_.linear_solver().restore_ordering(ordering);
       ordered_ids_ = o.at("particle_ids").get<std::vector<int>>();
     }
   }
@@ -361,10 +368,12 @@ class IpSolver : public Solver<Dim> {
     multiplier_pressure_ = report.multipliers.size() > 0;
     if (!multiplier_pressure_) return;
     const std::vector<int>& rows = problem_.row_owner();
+    const std::vector<char>& active = problem_.row_active();
     const std::vector<double>& rho = problem_.linearization_density();
     for (size_t k = 0; k < rows.size() && k < static_cast<size_t>(report.multipliers.size()); ++k) {
       const int i = rows[k];
       if (i < 0) continue;  // a boundary sample's row
+      if (!active[k]) continue;  // a pattern row of weight 0: no constraint, the density's pressure
       pressure_[i] = potential_.bulk().pressure(rho[i], world_.rest_density) - report.multipliers[k] / h2v;
       if (potential_.bulk().settings().compression_only) pressure_[i] = std::max(pressure_[i], 0.0);
     }

@@ -33,12 +33,14 @@ class PotentialProblem : public Problem {
   void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
     potential_.hessian(as_points<Dim>(x), h);
     row_owner_ = h.row_owner;
+    row_active_.resize(h.row_owner.size());
+    for (size_t k = 0; k < row_active_.size(); ++k) row_active_[k] = h.weights[static_cast<long>(k)] > 0;
     const ParticleState<Dim>& state = potential_.state_at(as_points<Dim>(x));
     linearization_density_ = state.density;
     if (tracing_) {
       std::vector<int> active;  // rows of weight 0 hold a pattern, not a constraint
-      for (size_t k = 0; k < h.row_owner.size(); ++k)
-        if (h.weights[static_cast<long>(k)] > 0) active.push_back(h.row_owner[k]);
+      for (size_t k = 0; k < row_owner_.size(); ++k)
+        if (row_active_[k]) active.push_back(row_owner_[k]);
       last_change_ = changes_.next(active, state.fluid_neighbors);
     }
   }
@@ -57,6 +59,8 @@ class PotentialProblem : public Problem {
   }
   /// Owner of each row of the last Hessian: the particle, or -1 - b for boundary sample b.
   const std::vector<int>& row_owner() const { return row_owner_; }
+  /// Per row of the last Hessian: weight > 0 (a constraint), else a row the pattern holds.
+  const std::vector<char>& row_active() const { return row_active_; }
   /// Densities at the point of the last Hessian (where the last multipliers belong).
   const std::vector<double>& linearization_density() const { return linearization_density_; }
 
@@ -64,6 +68,7 @@ class PotentialProblem : public Problem {
   IncrementalPotential<Dim>& potential_;
   double density_tolerance_;
   std::vector<int> row_owner_;
+  std::vector<char> row_active_;
   std::vector<double> linearization_density_;
   bool tracing_ = false;
   IterateChangeCounter changes_;
