@@ -163,13 +163,14 @@ typename BulkEnergy<Dim>::ActiveRows BulkEnergy<Dim>::active_rows(const Particle
   }
   // Boundary samples with fluid neighbours carry rows too (owner -1 - b).
   if (samples_carry_energy(state)) {
+    active.sample_coefficient.assign(state.boundary().size(), 0.0);
     for (int b = 0; b < state.boundary().size(); ++b) {
       const double rho = state.sample_density[b];
       if (rho <= 0) continue;
       const double c = rank_one_coefficient(rho0 / rho, strain(rho, rho0), false, mode);
       if (c != 0) {
         active.samples.push_back(b);
-        active.sample_coefficient.push_back(c);
+        active.sample_coefficient[b] = c;
       }
     }
   }
@@ -288,16 +289,12 @@ void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
   const bool patterned = pattern_.valid;
   const std::vector<int>& particles = patterned ? pattern_.particles : active.particles;
   const std::vector<int>& samples = patterned ? pattern_.samples : active.samples;
-  std::vector<double> sample_coefficient(patterned ? state.boundary().size() : 0, 0.0);
-  for (size_t r = 0; r < active.samples.size() && patterned; ++r)
-    sample_coefficient[active.samples[r]] = active.sample_coefficient[r];
   const int fluid_rows = static_cast<int>(particles.size());
   Eigen::VectorXd w(fluid_rows + static_cast<int>(samples.size()));
   for (int r = 0; r < fluid_rows; ++r) w[r] = weight * scale * active.particle_coefficient[particles[r]];
   for (int r = fluid_rows; r < w.size(); ++r) {
     const int b = samples[r - fluid_rows];
-    const double c = patterned ? sample_coefficient[b] : active.sample_coefficient[r - fluid_rows];
-    w[r] = weight * state.boundary().volume[b] * settings_.bulk_modulus * c;
+    w[r] = weight * state.boundary().volume[b] * settings_.bulk_modulus * active.sample_coefficient[b];
   }
   std::vector<int> owners = particles;
   for (int b : samples) owners.push_back(-1 - b);
@@ -308,6 +305,13 @@ void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
 }
 
 namespace {
+
+/// Position of every item among `rows` (-1 for the others), for `count` items.
+std::vector<int> row_of(const std::vector<int>& rows, int count) {
+  std::vector<int> row(count, -1);
+  for (size_t r = 0; r < rows.size(); ++r) row[rows[r]] = static_cast<int>(r);
+  return row;
+}
 
 /// Whether every entry of `part` (ascending) is in `whole` (ascending).
 bool includes(Columns whole, Columns part) { return std::includes(whole.begin, whole.end, part.begin, part.end); }
@@ -327,14 +331,12 @@ void append_union(std::initializer_list<Columns> ranges, std::vector<int>& out, 
 template <int Dim>
 bool BulkEnergy<Dim>::pattern_covers(const ParticleState<Dim>& state, const ActiveRows& active) const {
   if (!pattern_.valid) return false;
-  std::vector<char> in(state.size(), 0);
-  for (int i : pattern_.particles) in[i] = 1;
+  const std::vector<int> row = row_of(pattern_.particles, state.size());
   for (int i : active.particles)
-    if (!in[i]) return false;
-  in.assign(state.boundary().size(), 0);
-  for (int b : pattern_.samples) in[b] = 1;
+    if (row[i] < 0) return false;
+  const std::vector<int> sample_row = row_of(pattern_.samples, state.boundary().size());
   for (int b : active.samples)
-    if (!in[b]) return false;
+    if (sample_row[b] < 0) return false;
   for (size_t r = 0; r < pattern_.particles.size(); ++r)
     if (!includes(columns_of(pattern_.fluid, static_cast<int>(r)),
                   columns_of(state.fluid_neighbors, pattern_.particles[r])))
@@ -353,15 +355,14 @@ void BulkEnergy<Dim>::grow_pattern(const ParticleState<Dim>& state, const Active
   NeighborList padded, padded_samples;
   state.lists_within(state.world().support_radius() * (1.0 + settings_.pattern_skin), padded, padded_samples);
   // The rows: the pattern's, the active ones, and those within the pattern's margin.
-  std::vector<int> old_row(state.size(), -1);
-  for (size_t r = 0; r < pattern_.particles.size() && pattern_.valid; ++r) old_row[pattern_.particles[r]] = static_cast<int>(r);
+  const std::vector<int> old_row = row_of(pattern_.valid ? pattern_.particles : std::vector<int>{}, state.size());
   std::vector<char> row(state.size(), 0);
   for (int i = 0; i < state.size(); ++i) row[i] = old_row[i] >= 0 || rho0 / state.density[i] < limit;
   for (int i : active.particles) row[i] = 1;
   const bool samples = samples_carry_energy(state);
   const int sample_count = samples ? state.boundary().size() : 0;
-  std::vector<int> old_sample_row(sample_count, -1);
-  for (size_t r = 0; r < pattern_.samples.size() && pattern_.valid; ++r) old_sample_row[pattern_.samples[r]] = static_cast<int>(r);
+  const std::vector<int> old_sample_row =
+      row_of(pattern_.valid ? pattern_.samples : std::vector<int>{}, sample_count);
   std::vector<char> sample_row(sample_count, 0);
   for (int b = 0; b < sample_count; ++b) {
     const double rho = state.sample_density[b];

@@ -104,7 +104,7 @@ class BulkEnergy : public EnergyTerm<Dim> {
   /// rank-one coefficients (in units of V kappa).
   struct ActiveRows {
     std::vector<int> particles, samples;
-    std::vector<double> particle_coefficient, sample_coefficient;
+    std::vector<double> particle_coefficient, sample_coefficient;  // per particle, per sample (0: none)
   };
   double rank_one_coefficient(double J, double e, bool sticky, HessianMode mode) const;
   ActiveRows active_rows(const ParticleState<Dim>& state, HessianMode mode) const;

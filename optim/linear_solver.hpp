@@ -147,15 +147,12 @@ class NewtonStepSolver {
   /// Throws std::runtime_error if the factorization fails.
   virtual Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                                 Eigen::VectorXd* multipliers, LinearSolveTimings& timings) = 0;
-  /// A new minimization begins (a time step). The direct methods carry only their ordering from
-  /// one minimization to the next, which a resumed run restores (below); the pcg path's warm
-  /// start is not restored, so a resumed pcg run agrees with the uninterrupted one to CG's
-  /// tolerance, not bit for bit.
-  virtual void begin_minimization() {}
   /// The fill-reducing ordering carried from solve to solve, across minimizations (empty for a
   /// method without one), and its restoration into a fresh solver: a resumed run then takes the
-  /// steps of the uninterrupted one. Forgetting it is for rows whose tags changed meaning (the
-  /// particles were renumbered).
+  /// steps of the uninterrupted one. It is all the direct methods carry from one time step to
+  /// the next; the pcg path's warm start is not restored, so a resumed pcg run agrees with the
+  /// uninterrupted one to CG's tolerance, not bit for bit. Forgetting it is for rows whose tags
+  /// changed meaning (the particles were renumbered).
   virtual CholeskyOrdering ordering() const { return {}; }
   virtual void restore_ordering(const CholeskyOrdering&) {}
   virtual void forget_ordering() {}

@@ -90,7 +90,6 @@ StopTest ProjectedNewton::stop_test(Problem& problem, const Eigen::VectorXd& x,
 
 NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
   NewtonReport report;
-  linear_->begin_minimization();
   double energy = problem.value(x);
   if (!std::isfinite(energy)) throw std::invalid_argument("Newton: the start point is infeasible");
   if (settings_.record_energies) report.energies.push_back(energy);

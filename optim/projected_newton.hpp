@@ -85,9 +85,6 @@ class ProjectedNewton {
   /// Minimizes from a feasible x (E(x) finite); x is overwritten with the result.
   NewtonReport minimize(Problem& problem, Eigen::VectorXd& x);
 
-  /// Tells the linear solver that a new minimization begins (minimize() does it itself); for a
-  /// caller that judges another minimizer's steps by stop_test.
-  void begin_minimization() { linear_->begin_minimization(); }
   /// The test minimize() stops on, at x (finite E), with its work added to `report`.
   StopTest stop_test(Problem& problem, const Eigen::VectorXd& x, NewtonReport& report);
 

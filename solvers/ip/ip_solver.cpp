@@ -329,7 +329,6 @@ class IpSolver : public Solver<Dim> {
   /// hit, as a Newton step at its iteration cap does.
   NewtonReport minimize_lbfgs_step(Eigen::VectorXd& x, double t, StepResult& r) {
     NewtonReport report, test_work;
-    newton_.begin_minimization();  // the stop tests of this step only share the linear solver's state
     LbfgsSettings lbfgs;
     lbfgs.step_tolerance = newton_.settings().step_tolerance;
     StopTest last;
