@@ -48,4 +48,13 @@ struct StructuredHessian {
   }
 };
 
+/// A row of R that a model switches on along a step: its term ½ w_k (R_k p)² in the quadratic
+/// model becomes ½ weight (offset + R_k p)² (a constraint that is inactive at the point, with
+/// value `offset` there, which the step p would carry past its bound).
+struct RowActivation {
+  int row = 0;
+  double weight = 0;
+  double offset = 0;
+};
+
 }  // namespace ipsph

@@ -400,12 +400,34 @@ void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight
                                   HessianMode mode, StructuredHessian& hessian) {
   const ActiveRows active = active_rows(state, mode);
   if (settings_.pattern_skin > 0 && !pattern_covers(state, active)) grow_pattern(state, active);
+  first_row_ = static_cast<int>(hessian.rows.rows());
   add_rows(state, weight, active, hessian);
+  row_count_ = static_cast<int>(hessian.rows.rows()) - first_row_;
+  hessian_weight_ = weight;
   if (!sticky_.empty())
     for (int i : active.particles) sticky_[i] = 1;  // sample rows are not sticky
   if (mode == HessianMode::lumped) add_lumped_pair_blocks(state, weight, hessian);
   if (mode == HessianMode::exact || mode == HessianMode::projected)
     add_pair_blocks(state, weight, mode == HessianMode::projected, hessian);
+}
+
+template <int Dim>
+void BulkEnergy<Dim>::activations(const ParticleState<Dim>& state, const StructuredHessian& hessian,
+                                  const Eigen::VectorXd& p, double threshold,
+                                  std::vector<RowActivation>& out) const {
+  if (!settings_.compression_only || first_row_ + row_count_ > hessian.rows.rows()) return;
+  const double rho0 = state.world().rest_density;
+  for (int k = first_row_; k < first_row_ + row_count_; ++k) {
+    const int owner = hessian.row_owner[k];
+    const double rho = owner >= 0 ? state.density[owner] : state.sample_density[-1 - owner];
+    if (!(rho > 0)) continue;
+    const double J = rho0 / rho;
+    if (J < 1.0) continue;  // already compressed: the row is the energy's own
+    const double predicted = J - 1.0 + hessian.rows.row(k).dot(p);
+    if (!(predicted < -threshold)) continue;
+    const double volume = owner >= 0 ? state.world().fluid.rest_volume : state.boundary().volume[-1 - owner];
+    out.push_back({k, hessian_weight_ * volume * settings_.bulk_modulus, J - 1.0});
+  }
 }
 
 template <int Dim>

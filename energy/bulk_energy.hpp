@@ -89,6 +89,13 @@ class BulkEnergy : public EnergyTerm<Dim> {
   static Eigen::SparseMatrix<double, Eigen::RowMajor> volume_ratio_rows(
       const ParticleState<Dim>& state, const std::vector<int>& particles, const NeighborList& fluid,
       const std::vector<int>& samples, const NeighborList& sample_fluid);
+  /// The rows this energy wrote into the last Hessian (at `state`) whose strain is inactive
+  /// (J >= 1, compression only) but which the step p (Dim N) compresses past `threshold` to
+  /// first order, J + dJ.p < 1 - threshold: each enters as its compressed energy would,
+  /// ½ h² V kappa (J - 1 + dJ.p)², in place of the model row it had (docs/solver.md, "Rows
+  /// switched on along the step").
+  void activations(const ParticleState<Dim>& state, const StructuredHessian& hessian,
+                   const Eigen::VectorXd& p, double threshold, std::vector<RowActivation>& out) const;
   /// How often the rows' pattern grew (pattern_skin > 0), over the energy's life.
   long pattern_growths() const { return pattern_growths_; }
 
@@ -131,6 +138,9 @@ class BulkEnergy : public EnergyTerm<Dim> {
   void grow_pattern(const ParticleState<Dim>& state, const ActiveRows& active);
 
   BulkSettings settings_;
+  // Where the last add_hessian put its rows (first row, count) and its weight h².
+  int first_row_ = 0, row_count_ = 0;
+  double hessian_weight_ = 0;
   std::vector<char> sticky_;  // per particle: its row stays for the rest of the step
   RowPattern pattern_;
   long pattern_growths_ = 0;

@@ -60,6 +60,12 @@ class IncrementalPotential {
   double potential_energy(const Points<Dim>& x);
   /// Largest alpha keeping x + alpha p feasible for every term (inf without colliders).
   double max_step(const Points<Dim>& x, const Points<Dim>& p);
+  /// The bulk rows of `hessian` (the last Hessian, at x) that the step p (Dim N) would
+  /// compress past `threshold` (BulkEnergy::activations).
+  void activations(const Points<Dim>& x, const StructuredHessian& hessian, const Eigen::VectorXd& p,
+                   double threshold, std::vector<RowActivation>& out) {
+    bulk_->activations(state_at(x), hessian, p, threshold, out);
+  }
   /// max_i |rho_i(x + p) - rho_i(x)| / rho0 (one density evaluation at x + p).
   double max_density_change(const Points<Dim>& x, const Points<Dim>& p);
   /// Smallest particle-collider distance at x (inf without colliders).

@@ -252,6 +252,18 @@ Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) const {
   return x;
 }
 
+Eigen::MatrixXd SparseCholesky::solve(const Eigen::MatrixXd& b) const {
+  const SerialBelow serial(static_cast<int>(b.rows()), serial_threshold);
+  Eigen::MatrixXd permuted(b.rows(), b.cols());
+  for (long c = 0; c < b.cols(); ++c)
+    for (int i = 0; i < b.rows(); ++i) permuted(inverse_[i], c) = b(i, c);
+  const Eigen::MatrixXd y = llt_.solve(permuted);
+  Eigen::MatrixXd x(b.rows(), b.cols());
+  for (long c = 0; c < b.cols(); ++c)
+    for (int i = 0; i < b.rows(); ++i) x(i, c) = y(inverse_[i], c);
+  return x;
+}
+
 Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& h) {
   Eigen::SparseMatrix<double> H = block_diagonal(h.blocks, h.block_size);
   if (h.rows.rows() > 0) {
@@ -286,6 +298,14 @@ Eigen::VectorXd FullCholeskyStep::solve(const StructuredHessian& h, const Eigen:
   return p;
 }
 
+bool FullCholeskyStep::resolve(const Eigen::SparseMatrix<double>& rhs, Eigen::MatrixXd& p,
+                               LinearSolveTimings& timings) {
+  const auto start = Clock::now();
+  p = cholesky_.solve(Eigen::MatrixXd(rhs));
+  timings.solve_s += seconds_since(start);
+  return true;
+}
+
 Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
                                          Eigen::VectorXd* multipliers, LinearSolveTimings& timings) {
   auto start = Clock::now();
@@ -313,6 +333,20 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
     for (int k = 0; k < m; ++k) (*multipliers)[system_.active[k]] = lambda[k];
   timings.solve_s += seconds_since(start);
   return p;
+}
+
+bool SchurCholeskyStep::resolve(const Eigen::SparseMatrix<double>& rhs, Eigen::MatrixXd& p,
+                                LinearSolveTimings& timings) {
+  // p = B^-1 (rhs - R_a^T lambda), S lambda = R_a B^-1 rhs, for all columns at once.
+  const auto start = Clock::now();
+  Eigen::MatrixXd reduced(rhs);
+  if (system_.size() > 0) {
+    const Eigen::SparseMatrix<double> projected = system_.RB * rhs;
+    reduced -= system_.Ra.transpose() * cholesky_.solve(Eigen::MatrixXd(projected));
+  }
+  p = system_.B_inverse * reduced;
+  timings.solve_s += seconds_since(start);
+  return true;
 }
 
 std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name,

@@ -96,6 +96,8 @@ class SparseCholesky {
   bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings,
                  const std::vector<int>* tags = nullptr);
   Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
+  /// The same for the columns of b.
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& b) const;
   /// Forgets the analysis, its ordering and the tags: the next factorization orders and
   /// analyses afresh, whatever came before.
   void forget_ordering() {
@@ -147,6 +149,13 @@ class NewtonStepSolver {
   /// Throws std::runtime_error if the factorization fails.
   virtual Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                                 Eigen::VectorXd* multipliers, LinearSolveTimings& timings) = 0;
+  /// Solves again with the matrix of the last solve() (its factorization kept), for other
+  /// right-hand sides: the columns of a sparse rhs (rows of R, say); false where the method
+  /// keeps none (the iterative path).
+  virtual bool resolve(const Eigen::SparseMatrix<double>& /*rhs*/, Eigen::MatrixXd& /*p*/,
+                       LinearSolveTimings& /*timings*/) {
+    return false;
+  }
   /// The fill-reducing ordering carried from solve to solve, across minimizations (empty for a
   /// method without one), and its restoration into a fresh solver: a resumed run then takes the
   /// steps of the uninterrupted one. It is all the direct methods carry from one time step to
@@ -174,6 +183,7 @@ class FullCholeskyStep : public CholeskyStep {
   std::string name() const override { return "full"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+  bool resolve(const Eigen::SparseMatrix<double>& rhs, Eigen::MatrixXd& p, LinearSolveTimings& timings) override;
 };
 
 /// Its rows are tagged by their owners (the particles and samples), which carry the ordering.
@@ -182,6 +192,7 @@ class SchurCholeskyStep : public CholeskyStep {
   std::string name() const override { return "schur"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+  bool resolve(const Eigen::SparseMatrix<double>& rhs, Eigen::MatrixXd& p, LinearSolveTimings& timings) override;
 
  private:
   SchurSystem system_;

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/Sparse>
 #include <limits>
+#include <vector>
 
 #include "common/structured_hessian.hpp"
 
@@ -25,6 +26,12 @@ class Problem {
   virtual double max_step(const Eigen::VectorXd& /*x*/, const Eigen::VectorXd& /*p*/) {
     return std::numeric_limits<double>::infinity();
   }
+  /// The rows of the Hessian last evaluated at x (`hessian`) whose constraints are inactive at
+  /// x but which the model step p would carry past their bound: the minimizer may solve again
+  /// with them switched on (NewtonSettings::predict_activations). Appends to `out`; default
+  /// none.
+  virtual void activations(const Eigen::VectorXd& /*x*/, const StructuredHessian& /*hessian*/,
+                           const Eigen::VectorXd& /*p*/, std::vector<RowActivation>& /*out*/) {}
   /// A problem-specific condition that must also hold before the minimizer stops on a small
   /// step p at x (e.g. that p changes the solution's derived quantities little).
   virtual bool accept_stop(const Eigen::VectorXd& /*x*/, const Eigen::VectorXd& /*p*/) {

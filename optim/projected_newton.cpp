@@ -66,6 +66,13 @@ Eigen::VectorXd ProjectedNewton::direction(Problem& problem, const Eigen::Vector
   problem.hessian(x, hessian_);
   report.hessian_s += seconds_since(start);
   Eigen::VectorXd p = linear_->solve(hessian_, -gradient_, &report.multipliers, report.linear);
+  if (settings_.predict_activations) {
+    const ActivationOutcome a = switch_rows_on(problem, x, hessian_, gradient_, *linear_, settings_.activation, p,
+                                               &report.multipliers, report.linear);
+    report.activated_directions += a.rows > 0;
+    report.activated_rows += a.rows;
+    report.activation_fallbacks += a.fallback;
+  }
   ++report.iterations;
   report.final_step_norm = p.lpNorm<Eigen::Infinity>();
   if (!p.allFinite()) throw std::runtime_error("Newton: non-finite search direction");

@@ -13,6 +13,7 @@
 
 #include "optim/linear_solver.hpp"
 #include "optim/problem.hpp"
+#include "optim/row_activation.hpp"
 
 namespace ipsph {
 
@@ -46,6 +47,10 @@ struct NewtonSettings {
   bool curvature_step = false;
   double curvature_probe = 1.0 / 128;
   double curvature_jump_below = 1.0;  // jump only to t* below this fraction of the first trial
+  /// After each Newton solve, switch on the bulk rows the step carries past their bound and
+  /// solve the model again on the same factorization (optim/row_activation.hpp).
+  bool predict_activations = false;
+  ActivationSettings activation;
   /// Called after every iteration's line search (empty: not called).
   std::function<void(const NewtonIteration&)> on_iteration;
 };
@@ -61,6 +66,12 @@ struct NewtonReport {
   double final_energy = 0;
   std::vector<double> energies;    // E at the start and after each accepted iteration
   Eigen::VectorXd multipliers;     // of the last linear solve (rows of R), if the method has them
+  // predict_activations: directions that switched rows on, the rows switched on over all of
+  // them, and directions whose switched-on step was not taken (no descent direction of E, or
+  // more than max_activated_rows rows): the plain Newton step kept.
+  int activated_directions = 0;
+  long activated_rows = 0;
+  int activation_fallbacks = 0;
   double hessian_s = 0, line_search_s = 0;
   LinearSolveTimings linear;
 };
@@ -79,6 +90,7 @@ class ProjectedNewton {
       : settings_(settings), linear_(std::move(linear)) {}
 
   NewtonSettings& settings() { return settings_; }
+  const NewtonSettings& settings() const { return settings_; }
   const NewtonStepSolver& linear_solver() const { return *linear_; }
   NewtonStepSolver& linear_solver() { return *linear_; }
 

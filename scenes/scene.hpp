@@ -130,6 +130,11 @@ struct IpSettings {
   double search_skin = 0.1;          // skin of the shared neighbour candidates (0: search each time)
   double pattern_skin = 0.02;        // the rows' structure kept within a step: its pair skin (0: off)
   double pattern_margin = 0.01;      // ... and its rows: J < 1 + active_margin + pattern_margin
+  // After each Newton solve, the bulk rows the step compresses past activation_threshold
+  // density tolerances (to first order) are switched on and the model solved again on the same
+  // factorization (optim/projected_newton.hpp): direct paths only.
+  bool predict_activations = true;
+  double activation_threshold = 0.3;
   bool trace_newton = false;         // write newton_trace.csv: one row per Newton iteration
   // The line search starts at the probed parabola's minimizer: always, never, or (auto) in
   // the steps whose hydrostatic pressure curvature h^2 |g| H / s^2 (H: the fluid's extent along

@@ -223,7 +223,7 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "model_row_weight", "monotone_row_weight", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "search_skin", "pattern_skin", "pattern_margin", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "bulk_model",
+         "neighbor_skin", "search_skin", "pattern_skin", "pattern_margin", "predict_activations", "activation_threshold", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "bulk_model",
          "pcg_tolerance"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
@@ -235,6 +235,8 @@ class SceneParser {
     reader.boolean("monotone_active_set", settings.monotone_active_set);
     reader.boolean("boundary_energy", settings.boundary_energy);
     reader.boolean("trace_newton", settings.trace_newton);
+    reader.boolean("predict_activations", settings.predict_activations);
+    reader.number("activation_threshold", settings.activation_threshold, Bound::non_negative);
     read_curvature_step(reader, settings.curvature_step);
     reader.number("curvature_step_above", settings.curvature_step_above, Bound::non_negative);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);

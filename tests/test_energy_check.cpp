@@ -68,9 +68,10 @@ TEST(EnergyCheck, FailsWhenNewtonIsStoppedEarlyOnPurpose) {
   // worse than staying at x^n. With halving only: the curvature step (which the sloshing
   // tank's step turns on under "auto") makes that one iteration land near the parabola's
   // minimizer along Newton's direction, and then every step passes (worst margin +0.70
-  // tolerances, measured).
-  const nlohmann::json s = run_sloshing(
-      "one_iteration", {"solvers.ip.max_iterations=1", "solvers.ip.curvature_step=false"});
+  // tolerances, measured). Without switching rows on along the step as well: with it, the one
+  // iteration lands on the compressed set of the step's end and every step passes (+0.16).
+  const nlohmann::json s = run_sloshing("one_iteration", {"solvers.ip.max_iterations=1", "solvers.ip.curvature_step=false",
+                                                          "solvers.ip.predict_activations=false"});
   const nlohmann::json& e = s["energy_check"];
   EXPECT_GT(e.value("violations", 0L), 0);
   ASSERT_TRUE(e["worst_margin_over_tolerance"].is_number());

@@ -65,6 +65,11 @@ class ObservedProblem : public Problem {
   double max_step(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
     return potential_.max_step(as_points<Dim>(x), as_points<Dim>(p));
   }
+  /// The IP solver's rows switched on along a step: 0.3 of its density tolerance 1e-3.
+  void activations(const Eigen::VectorXd& x, const StructuredHessian& h, const Eigen::VectorXd& p,
+                   std::vector<RowActivation>& out) override {
+    potential_.activations(as_points<Dim>(x), h, p, 0.3e-3, out);
+  }
 
   std::vector<double> iterate_energies, iterate_distances, gradient_norms;
 
@@ -324,6 +329,7 @@ struct DescentRun {
     newton_settings.record_energies = true;
     newton_settings.step_tolerance = step_tolerance;
     newton_settings.max_iterations = 100;
+    newton_settings.predict_activations = true;  // as the IP solver does
     ProjectedNewton newton(newton_settings, make_newton_step_solver(linear));
     return newton.minimize(problem, x);
   }
@@ -357,8 +363,9 @@ struct DescentRun {
   Eigen::VectorXd x;
 };
 
+/// Adds the directions that switched rows on to `switched_on`.
 template <int Dim>
-void check_descent(const DescentCase& c) {
+void check_descent(const DescentCase& c, int& switched_on) {
   SCOPED_TRACE("kappa " + std::to_string(c.bulk_modulus) + " seed " + std::to_string(c.seed) +
                " linear " + c.linear);
   DescentRun<Dim> run(c);
@@ -392,9 +399,10 @@ void check_descent(const DescentCase& c) {
   potential.gradient(as_points<Dim>(x), g);
   EXPECT_LT(g.norm(), 1e-2 * problem.gradient_norms.front());
   if (verbose())
-    std::printf("  kappa %.1e seed %u: %d its (cap %d), %d backtracks, |g| %.3e -> %.3e\n",
+    std::printf("  kappa %.1e seed %u: %d its (cap %d), %d backtracks, %d switched on, |g| %.3e -> %.3e\n",
                 c.bulk_modulus, c.seed, report.iterations, report.hit_cap, report.backtracks,
-                problem.gradient_norms.front(), g.norm());
+                report.activated_directions, problem.gradient_norms.front(), g.norm());
+  switched_on += report.activated_directions;
 }
 
 TYPED_TEST(Newton, EveryIterationLowersTheEnergyAndStaysFeasible) {
@@ -407,7 +415,10 @@ TYPED_TEST(Newton, EveryIterationLowersTheEnergyAndStaysFeasible) {
       {2.2e9, HessianMode::gauss_newton, "schur", 0.5, 5},
       {2.2e9, HessianMode::lumped, "schur", 2.0, 6},
   };
-  for (const DescentCase& c : cases) check_descent<Dim>(c);
+  int switched_on = 0;
+  for (const DescentCase& c : cases) check_descent<Dim>(c, switched_on);
+  // The invariants hold with rows switched on along the steps (and the cases do switch some).
+  EXPECT_GT(switched_on, 0);
 }
 
 /// Runs Newton to the IP solver's default bound and measures how far from the minimizer it

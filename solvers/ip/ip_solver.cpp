@@ -73,6 +73,9 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
   report.backtracks += pre.backtracks;
   report.curvature_jumps += pre.curvature_jumps;
   report.line_search_failures += pre.line_search_failures;
+  report.activated_directions += pre.activated_directions;
+  report.activated_rows += pre.activated_rows;
+  report.activation_fallbacks += pre.activation_fallbacks;
   report.hessian_s += pre.hessian_s;
   report.line_search_s += pre.line_search_s;
   report.linear.add(pre.linear);
@@ -111,6 +114,10 @@ class IpSolver : public Solver<Dim> {
                 make_newton_step_solver(linear_name(scene, world.fluid.size()), linear_settings(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
+    // The iterative path keeps no factorization to solve again on (NewtonStepSolver::resolve).
+    newton_.settings().predict_activations =
+        settings_.predict_activations && linear_name(scene, world.fluid.size()) != to_string(IpLinearSolve::pcg);
+    problem_.set_activation_fraction(settings_.activation_threshold);
     if (settings_.trace_newton) {
       problem_.set_tracing(true);
       newton_.settings().on_iteration = [this](const NewtonIteration& it) {
@@ -459,6 +466,8 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"curvature_step_above", settings_.curvature_step_above},
                    {"active_margin", settings_.active_margin},
                    {"monotone_active_set", settings_.monotone_active_set},
+                   {"predict_activations", newton_.settings().predict_activations},
+                   {"activation_threshold", settings_.activation_threshold},
                    {"model_row_weight", settings_.model_row_weight},
                    {"monotone_row_weight", settings_.monotone_row_weight},
                    {"barrier_distance", potential_.barrier_distance()}};

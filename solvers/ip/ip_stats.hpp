@@ -23,6 +23,9 @@ struct IpStats {
   long curvature_jumps = 0;  // line searches started at the probed parabola's minimizer
   long curvature_step_steps = 0;  // steps that ran with the curvature step (auto: chosen)
   int line_search_failures = 0;
+  // Newton directions solved again with bulk rows switched on, those rows, and directions
+  // whose switched-on step did not descend (NewtonSettings::predict_activations).
+  long activated_directions = 0, activated_rows = 0, activation_fallbacks = 0;
   int cap_hits = 0;
   int analyses = 0, orderings = 0, carried_orderings = 0;
   long presolve_iterations = 0;  // hybrid bulk model: Newton iterations on the linearized model
@@ -59,6 +62,9 @@ struct IpStats {
     backtracks += report.backtracks;
     curvature_jumps += report.curvature_jumps;
     line_search_failures += report.line_search_failures;
+    activated_directions += report.activated_directions;
+    activated_rows += report.activated_rows;
+    activation_fallbacks += report.activation_fallbacks;
     if (report.hit_cap) ++cap_hits;
     hessian_s += report.hessian_s;
     line_search_s += report.line_search_s;
@@ -89,6 +95,7 @@ struct IpStats {
         {"curvature_jumps", curvature_jumps},
         {"curvature_step_steps", curvature_step_steps},
         {"line_search_failures", line_search_failures},
+        {"activations", {activated_directions, activated_rows, activation_fallbacks}},
         {"cap_hits", cap_hits},
         {"analyses", analyses},
         {"orderings", {orderings, carried_orderings}},
@@ -113,6 +120,8 @@ struct IpStats {
     curvature_jumps = j.value("curvature_jumps", 0L);
     curvature_step_steps = j.value("curvature_step_steps", 0L);  // absent in older checkpoints
     line_search_failures = j.at("line_search_failures");
+    const std::vector<long> a = j.value("activations", std::vector<long>{0, 0, 0});  // absent in older checkpoints
+    activated_directions = a.at(0), activated_rows = a.at(1), activation_fallbacks = a.at(2);
     cap_hits = j.at("cap_hits");
     analyses = j.at("analyses");
     const std::vector<int> o = j.value("orderings", std::vector<int>{0, 0});  // absent in older checkpoints
@@ -144,6 +153,9 @@ struct IpStats {
     summary["line_search_curvature_jumps"] = curvature_jumps;
     summary["curvature_step_steps"] = curvature_step_steps;
     summary["line_search_failures"] = line_search_failures;
+    summary["activations"] = {{"directions", activated_directions},
+                              {"rows", activated_rows},
+                              {"fallbacks", activation_fallbacks}};
     summary["iteration_cap_hits"] = cap_hits;
     summary["min_boundary_distance"] =
         std::isfinite(min_boundary_distance) ? nlohmann::json(min_boundary_distance) : nlohmann::json(nullptr);

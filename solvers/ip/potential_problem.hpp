@@ -22,6 +22,9 @@ class PotentialProblem : public Problem {
   /// density_tolerance rho0 (docs/design.md §2a).
   PotentialProblem(IncrementalPotential<Dim>& potential, double density_tolerance)
       : potential_(potential), density_tolerance_(density_tolerance) {}
+  /// Rows switched on along a Newton step (Problem::activations): those the step would
+  /// compress by more than `fraction` of the density tolerance (of 1e-3 without one).
+  void set_activation_fraction(double fraction) { activation_fraction_ = fraction; }
 
   double value(const Eigen::VectorXd& x) override { return potential_.value(as_points<Dim>(x)); }
   double value_near(const Eigen::VectorXd& x) override {
@@ -53,6 +56,11 @@ class PotentialProblem : public Problem {
   double max_step(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
     return potential_.max_step(as_points<Dim>(x), as_points<Dim>(p));
   }
+  void activations(const Eigen::VectorXd& x, const StructuredHessian& h, const Eigen::VectorXd& p,
+                   std::vector<RowActivation>& out) override {
+    const double tolerance = density_tolerance_ > 0 ? density_tolerance_ : 1e-3;
+    potential_.activations(as_points<Dim>(x), h, p, activation_fraction_ * tolerance, out);
+  }
   bool accept_stop(const Eigen::VectorXd& x, const Eigen::VectorXd& p) override {
     if (!(density_tolerance_ > 0)) return true;
     return potential_.max_density_change(as_points<Dim>(x), as_points<Dim>(p)) <= density_tolerance_;
@@ -67,6 +75,7 @@ class PotentialProblem : public Problem {
  private:
   IncrementalPotential<Dim>& potential_;
   double density_tolerance_;
+  double activation_fraction_ = 0.1;
   std::vector<int> row_owner_;
   std::vector<char> row_active_;
   std::vector<double> linearization_density_;

@@ -1,0 +1,266 @@
+// Rows switched on along a Newton step (optim/row_activation.hpp, BulkEnergy::activations):
+//  (a) the Woodbury step on the kept factorization is the solution of the switched-on system,
+//      on the Schur and the full paths, rows of weight 0 (the pattern's) and of model weight;
+//  (b) the bulk energy names exactly the free rows (J >= 1) that the step compresses past the
+//      threshold, to first order (checked against the densities at x + t p);
+//  (c) on a state whose plain Newton step compresses free particles, the switched-on step
+//      leaves none but the rows it switched on compressed past the threshold (to first order),
+//      those rows push and never pull, and the step descends.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "energy/incremental_potential.hpp"
+#include "optim/linear_solver.hpp"
+#include "optim/row_activation.hpp"
+#include "tests/tank_world.hpp"
+
+namespace ipsph {
+namespace {
+
+using testing_support::as_points;
+using testing_support::flat;
+
+constexpr double threshold = 0.3e-3;  // the IP solver's: 0.3 of its density tolerance 1e-3
+
+/// The potential as an optim Problem, with the bulk rows it names along a step.
+template <int Dim>
+class SwitchingProblem : public Problem {
+ public:
+  explicit SwitchingProblem(IncrementalPotential<Dim>& potential) : potential_(potential) {}
+  double value(const Eigen::VectorXd& x) override { return potential_.value(as_points<Dim>(x)); }
+  void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override { potential_.gradient(as_points<Dim>(x), g); }
+  void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override { potential_.hessian(as_points<Dim>(x), h); }
+  void activations(const Eigen::VectorXd& x, const StructuredHessian& h, const Eigen::VectorXd& p,
+                   std::vector<RowActivation>& out) override {
+    potential_.activations(as_points<Dim>(x), h, p, threshold, out);
+  }
+
+ private:
+  IncrementalPotential<Dim>& potential_;
+};
+
+/// One implicit step's start: a jittered block at 0.99 of the lattice spacing in the corner of a
+/// box tank, random velocities toward the floor, gravity, h = 5 ms, the solver's row pattern on
+/// (so that free particles near the active margin carry weight-0 rows).
+template <int Dim>
+struct SwitchingCase {
+  explicit SwitchingCase(double bulk_modulus) : world(testing_support::tank_world<Dim>(s, 10, bulk_modulus)) {
+    world.gravity = Vec<Dim>::Zero();
+    world.gravity[1] = -9.81;
+    const std::vector<int> counts = Dim == 2 ? std::vector<int>{7, 6} : std::vector<int>{4, 4, 3};
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> jitter(-0.1, 0.1), speed(-0.5, 0.5);
+    int n = 1;
+    for (int d = 0; d < Dim; ++d) n *= counts[d];
+    x_n.resize(Dim, n);
+    v_n.resize(Dim, n);
+    for (int k = 0; k < n; ++k) {
+      int rest = k;
+      for (int d = 0; d < Dim; ++d) {
+        x_n(d, k) = s * std::max(0.3, 0.99 * (rest % counts[d] + 0.5) + jitter(rng));
+        v_n(d, k) = speed(rng) - (d == 1 ? 0.5 : 0.0);
+        rest /= counts[d];
+      }
+    }
+    world.fluid.position = x_n;
+    world.fluid.velocity = v_n;
+    settings.bulk.bulk_modulus = bulk_modulus;
+    settings.bulk.pattern_skin = 0.02;
+    settings.bulk.pattern_margin = 0.01;
+    potential = std::make_unique<IncrementalPotential<Dim>>(world, settings);
+    potential->begin_step(x_n, v_n, dt, dt);
+    x = flat<Dim>(x_n);
+    potential->hessian(x_n, h);
+    potential->gradient(x_n, g);
+  }
+
+  /// Per row of h: J - 1 at x (the row's particle or sample).
+  std::vector<double> strains() {
+    const ParticleState<Dim>& state = potential->state_at(x_n);
+    std::vector<double> e;
+    for (int owner : h.row_owner) {
+      const double rho = owner >= 0 ? state.density[owner] : state.sample_density[-1 - owner];
+      e.push_back(world.rest_density / rho - 1.0);
+    }
+    return e;
+  }
+
+  /// The largest first-order compression past the threshold of a free row (J >= 1) under p,
+  /// over the rows not in `on` (empty: all).
+  double worst_overshoot(const Eigen::VectorXd& p, const std::vector<char>& on = {}) {
+    const std::vector<double> e = strains();
+    const Eigen::VectorXd change = h.rows * p;
+    double worst = -threshold;
+    for (size_t k = 0; k < e.size(); ++k)
+      if (e[k] >= 0 && (on.empty() || !on[k])) worst = std::max(worst, -(e[k] + change[static_cast<long>(k)]) - threshold);
+    return worst;
+  }
+
+  static constexpr double s = 0.01, dt = 0.005;
+  World<Dim> world;
+  Points<Dim> x_n, v_n;
+  PotentialSettings settings;
+  std::unique_ptr<IncrementalPotential<Dim>> potential;
+  Eigen::VectorXd x, g;
+  StructuredHessian h;
+};
+
+template <class T>
+class RowActivationTest : public testing_support::SingleThreadTest {};
+TYPED_TEST_SUITE(RowActivationTest, testing_support::Dimensions, testing_support::DimensionName);
+
+// (a)
+TYPED_TEST(RowActivationTest, TheWoodburyStepSolvesTheSwitchedOnSystem) {
+  constexpr int Dim = TypeParam::value;
+  SwitchingCase<Dim> c(1e6);
+  const StructuredHessian& h = c.h;
+  // Rows of both kinds: of weight 0 (held by the pattern) and of positive weight.
+  std::vector<RowActivation> rows;
+  const double full = h.weights.maxCoeff();
+  ASSERT_GT(full, 0.0);
+  int zero = 0, positive = 0;
+  for (int k = 0; k < h.rows.rows() && rows.size() < 8; ++k) {
+    const bool is_zero = h.weights[k] == 0;
+    if ((is_zero && zero >= 4) || (!is_zero && positive >= 4)) continue;
+    (is_zero ? zero : positive) += 1;
+    rows.push_back({k, full * (1.5 + 0.25 * static_cast<double>(rows.size())), 2e-4 * static_cast<double>(rows.size() % 3)});
+  }
+  ASSERT_GE(zero, 2);
+  ASSERT_GE(positive, 2);
+
+  // The switched-on system, dense: H + sum (weight - w_k) r_k r_k^T, rhs - sum weight offset r_k.
+  Eigen::MatrixXd H = testing_support::dense_hessian<Dim>(h);
+  Eigen::VectorXd rhs = -c.g;
+  for (const RowActivation& r : rows) {
+    const Eigen::VectorXd u = Eigen::RowVectorXd(h.rows.row(r.row)).transpose();
+    H += (r.weight - h.weights[r.row]) * u * u.transpose();
+    rhs -= r.weight * r.offset * u;
+  }
+  const Eigen::VectorXd expected = H.ldlt().solve(rhs);
+
+  Eigen::SparseMatrix<double> U(h.size(), static_cast<long>(rows.size()));
+  std::vector<Eigen::Triplet<double>> entries;
+  for (size_t a = 0; a < rows.size(); ++a)
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(h.rows, rows[a].row); e; ++e)
+      entries.emplace_back(static_cast<int>(e.index()), static_cast<int>(a), e.value());
+  U.setFromTriplets(entries.begin(), entries.end());
+  for (const std::string name : {"schur", "full"}) {
+    SCOPED_TRACE(name);
+    const auto linear = make_newton_step_solver(name);
+    LinearSolveTimings timings;
+    const Eigen::VectorXd plain = linear->solve(h, -c.g, nullptr, timings);
+    Eigen::MatrixXd Z;
+    ASSERT_TRUE(linear->resolve(U, Z, timings));
+    const Eigen::VectorXd p = switched_on_step(h, plain, rows, Z);
+    EXPECT_LT((p - expected).norm(), 1e-8 * expected.norm());
+    EXPECT_GT((p - plain).norm(), 1e-3 * plain.norm());  // the rows do change the step
+  }
+  // The iterative path keeps no factorization to solve on.
+  LinearSolveTimings timings;
+  Eigen::MatrixXd Z;
+  EXPECT_FALSE(make_newton_step_solver("pcg")->resolve(U, Z, timings));
+}
+
+// (b)
+TYPED_TEST(RowActivationTest, TheBulkEnergyNamesTheFreeRowsTheStepCompresses) {
+  constexpr int Dim = TypeParam::value;
+  SwitchingCase<Dim> c(1e6);
+  const auto linear = make_newton_step_solver("schur");
+  LinearSolveTimings timings;
+  const Eigen::VectorXd p = linear->solve(c.h, -c.g, nullptr, timings);
+
+  // Per row: J at x, and J + dJ.p by densities at x + t p: (J(x + t p) - J(x)) / t -> dJ.p.
+  const double t = 1e-6;
+  const ParticleState<Dim> at_x = c.potential->state_at(c.x_n);
+  const Points<Dim> moved = c.x_n + t * as_points<Dim>(p);
+  const ParticleState<Dim> at_t = c.potential->state_at(moved);
+  const double rho0 = c.world.rest_density;
+  std::vector<double> J, predicted, free_compressions;
+  for (int k = 0; k < c.h.rows.rows(); ++k) {
+    const int owner = c.h.row_owner[k];
+    const double rho = owner >= 0 ? at_x.density[owner] : at_x.sample_density[-1 - owner];
+    const double rho_t = owner >= 0 ? at_t.density[owner] : at_t.sample_density[-1 - owner];
+    J.push_back(rho0 / rho);
+    predicted.push_back(J.back() - 1.0 + (rho0 / rho_t - J.back()) / t);
+    if (J.back() >= 1.0 && predicted.back() < 0) free_compressions.push_back(-predicted.back());
+  }
+  ASSERT_GE(free_compressions.size(), 4u) << "the step compresses too few free rows: no case";
+  std::sort(free_compressions.begin(), free_compressions.end());
+  // The solver's threshold, and one with free rows compressed on both sides of it.
+  for (const double bound : {threshold, free_compressions[free_compressions.size() / 2] * 0.999}) {
+    SCOPED_TRACE("threshold " + std::to_string(bound));
+    std::vector<RowActivation> named;
+    c.potential->activations(c.x_n, c.h, p, bound, named);
+    std::vector<char> is_named(static_cast<size_t>(c.h.rows.rows()), 0);
+    for (const RowActivation& a : named) is_named[a.row] = 1;
+    int expected = 0, borderline = 0;
+    for (size_t k = 0; k < J.size(); ++k) {
+      const double past = -predicted[k] - bound;  // > 0: compressed past the threshold
+      if (std::abs(past) < 1e-4 * bound) {
+        ++borderline;
+        continue;
+      }
+      const bool should = J[k] >= 1.0 && past > 0;
+      expected += should;
+      EXPECT_EQ(static_cast<bool>(is_named[k]), should) << "row " << k << " J " << J[k] << " predicted " << predicted[k];
+    }
+    EXPECT_GT(expected, 0) << "the case names no row";
+    EXPECT_LE(borderline, 1);
+    // Each named row enters with its compressed energy's weight h^2 V kappa and its strain.
+    for (const RowActivation& a : named) {
+      const int owner = c.h.row_owner[a.row];
+      const double volume = owner >= 0 ? c.world.fluid.rest_volume : c.world.boundary.volume[-1 - owner];
+      EXPECT_DOUBLE_EQ(a.weight, c.dt * c.dt * volume * 1e6);
+      EXPECT_DOUBLE_EQ(a.offset, J[static_cast<size_t>(a.row)] - 1.0);
+    }
+  }
+}
+
+// (c)
+TYPED_TEST(RowActivationTest, TheSwitchedOnStepLeavesNoFreeRowCompressed) {
+  constexpr int Dim = TypeParam::value;
+  for (const double kappa : {1e6, 2.2e9}) {
+    SCOPED_TRACE("kappa " + std::to_string(kappa));
+    SwitchingCase<Dim> c(kappa);
+    SwitchingProblem<Dim> problem(*c.potential);
+    const auto linear = make_newton_step_solver("schur");
+    LinearSolveTimings timings;
+    Eigen::VectorXd multipliers;
+    const Eigen::VectorXd plain = linear->solve(c.h, -c.g, &multipliers, timings);
+    ASSERT_GT(c.worst_overshoot(plain), 0.0) << "the plain step compresses no free row: no case";
+    Eigen::VectorXd p = plain;
+    const ActivationOutcome outcome =
+        switch_rows_on(problem, c.x, c.h, c.g, *linear, ActivationSettings{}, p, &multipliers, timings);
+    EXPECT_GT(outcome.rows, 0);
+    EXPECT_FALSE(outcome.fallback);
+    EXPECT_LT(outcome.rounds, ActivationSettings{}.max_rounds) << "the set did not settle";
+    EXPECT_LT(c.g.dot(p), 0.0);
+    // The rows switched on are those whose multipliers are not W R p: the switched-on model's
+    // weight (offset + R_k p), a push (lambda <= 0), never a pull. They carry their compressed
+    // energy, so they may compress; no other free row is compressed past the threshold.
+    const Eigen::VectorXd lambda = c.h.weights.cwiseProduct(c.h.rows * p);
+    const std::vector<double> e = c.strains();
+    std::vector<char> on(static_cast<size_t>(c.h.rows.rows()), 0);
+    int switched = 0;
+    for (int k = 0; k < c.h.rows.rows(); ++k) {
+      if (multipliers[k] == lambda[k]) continue;
+      on[static_cast<size_t>(k)] = 1;
+      ++switched;
+      EXPECT_GE(e[static_cast<size_t>(k)], 0.0) << "row " << k << " was compressed already";
+      EXPECT_LE(multipliers[k], 0.0) << "row " << k;
+    }
+    EXPECT_EQ(switched, outcome.rows);
+    EXPECT_LE(c.worst_overshoot(p, on), 0.0);
+
+  }
+}
+
+}  // namespace
+}  // namespace ipsph
