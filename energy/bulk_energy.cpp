@@ -415,7 +415,10 @@ template <int Dim>
 void BulkEnergy<Dim>::activations(const ParticleState<Dim>& state, const StructuredHessian& hessian,
                                   const Eigen::VectorXd& p, double threshold,
                                   std::vector<RowActivation>& out) const {
-  if (!settings_.compression_only || first_row_ + row_count_ > hessian.rows.rows()) return;
+  // The rows must be the ones add_hessian wrote last (by position and owner count).
+  if (!settings_.compression_only || first_row_ + row_count_ > hessian.rows.rows() ||
+      static_cast<long>(hessian.row_owner.size()) != hessian.rows.rows())
+    return;
   const double rho0 = state.world().rest_density;
   for (int k = first_row_; k < first_row_ + row_count_; ++k) {
     const int owner = hessian.row_owner[k];

@@ -68,7 +68,7 @@ struct NewtonReport {
   Eigen::VectorXd multipliers;     // of the last linear solve (rows of R), if the method has them
   // predict_activations: directions that switched rows on, the rows switched on over all of
   // them, and directions whose switched-on step was not taken (no descent direction of E, or
-  // more than max_activated_rows rows): the plain Newton step kept.
+  // more than ActivationSettings::max_rows rows): the plain Newton step kept.
   int activated_directions = 0;
   long activated_rows = 0;
   int activation_fallbacks = 0;

@@ -71,11 +71,13 @@ ActivationOutcome switch_rows_on(Problem& problem, const Eigen::VectorXd& x, con
   std::vector<RowActivation> seen, found, on_rows;  // seen: every row named, a column of Z each
   std::vector<int> position(static_cast<size_t>(h.rows.rows()), -1), on;
   Eigen::MatrixXd Z(p.size(), 0);
-  for (; outcome.rounds < settings.max_rounds; ++outcome.rounds) {
+  bool settled = false;  // the last step's set is the one it was solved with
+  for (;; ++outcome.rounds) {
     found.clear();
     problem.activations(x, h, p, found);
     std::vector<int> next = next_set(h.rows, h.weights, on, found, seen, position, p);
-    if (next == on) break;
+    settled = next == on;
+    if (settled || outcome.rounds == settings.max_rounds) break;
     on.swap(next);
     if (on.size() > static_cast<size_t>(settings.max_rows)) break;
     if (static_cast<long>(seen.size()) > Z.cols()) {
@@ -96,12 +98,13 @@ ActivationOutcome switch_rows_on(Problem& problem, const Eigen::VectorXd& x, con
     }
     p = switched_on_step(h, plain, on_rows, Zon);
   }
-  // Once the set repeats, p minimizes the model in which each row named has its one-sided term
-  // ½ weight min(offset + R_k p, 0)² (to the threshold): convex, and equal to E's model at p = 0
-  // (offset >= 0), so p descends (g.p < 0). One that does not (the rounds ran out, or too many
-  // rows) falls back to the plain step.
+  // Once the set repeats, p minimizes (to the threshold) the model in which the rows on and the
+  // rows named off carry one-sided terms ½ weight min(offset + R_k p, 0)²: a convex model equal
+  // to the plain one at p = 0 with the same gradient there (offset >= 0), so p descends
+  // (g.p < 0). A set that did not repeat within max_rounds, too many rows, or a step that does
+  // not descend (round-off) fall back to the plain step.
   const bool too_many = on.size() > static_cast<size_t>(settings.max_rows);
-  if (on.empty() || too_many || !(gradient.dot(p) < 0) || !p.allFinite()) {
+  if (on.empty() || !settled || too_many || !(gradient.dot(p) < 0) || !p.allFinite()) {
     outcome.fallback = !on.empty();
     p = plain;
     return outcome;

@@ -1,14 +1,16 @@
 #pragma once
 // Rows switched on along a Newton step. A Newton step on the incremental potential can carry
-// a particle that is free at the linearization point (J >= 1: no bulk energy, a model row of
-// small weight or none) into compression; the next iteration then has to come back, and the
+// a particle that is free at the linearization point (J >= 1: no bulk energy, only a model row
+// of small weight or the pattern's row of weight 0) into compression; the next iteration then has to come back, and the
 // density stop (no density change above eps_rho) holds the step open for it. Here the model
 // is made one-sided instead: each such row enters with the term its energy would have,
 // ½ w (offset + R_k p)², and the rows are found as a primal-dual active-set method finds them
 // (switch on the rows the step carries past their bound, switch off those it leaves on the
 // free side, until the set repeats). Each round is solved on the factorization already made,
 // by the Woodbury identity: one back-solve per row named (NewtonStepSolver::resolve), no new
-// factorization (docs/solver.md, "Rows switched on along the step").
+// factorization (docs/solver.md, "Rows switched on along the step"). Only rows the Hessian has
+// can be switched on: for the bulk energy, those within the active margin, the row pattern's
+// margin, or held by the monotone active set.
 
 #include <Eigen/Core>
 #include <vector>

@@ -5,7 +5,8 @@
 //      threshold, to first order (checked against the densities at x + t p);
 //  (c) on a state whose plain Newton step compresses free particles, the switched-on step
 //      leaves none but the rows it switched on compressed past the threshold (to first order),
-//      those rows push and never pull, and the step descends.
+//      those rows push and never pull, and the step descends; cut one round short of the set
+//      repeating, the plain step is kept.
 
 #include <gtest/gtest.h>
 
@@ -239,8 +240,16 @@ TYPED_TEST(RowActivationTest, TheSwitchedOnStepLeavesNoFreeRowCompressed) {
     const ActivationOutcome outcome =
         switch_rows_on(problem, c.x, c.h, c.g, *linear, ActivationSettings{}, p, &multipliers, timings);
     EXPECT_GT(outcome.rows, 0);
-    EXPECT_FALSE(outcome.fallback);
-    EXPECT_LT(outcome.rounds, ActivationSettings{}.max_rounds) << "the set did not settle";
+    EXPECT_FALSE(outcome.fallback) << "the set did not settle";
+    // Stopped one round before the set repeats, the step is not taken: the plain one is.
+    ASSERT_GE(outcome.rounds, 2) << "the set settles at once: no case for the cut-short rounds";
+    ActivationSettings cut;
+    cut.max_rounds = outcome.rounds - 1;
+    Eigen::VectorXd q = plain, unused;
+    const ActivationOutcome short_of_it = switch_rows_on(problem, c.x, c.h, c.g, *linear, cut, q, &unused, timings);
+    EXPECT_TRUE(short_of_it.fallback);
+    EXPECT_EQ(short_of_it.rows, 0);
+    EXPECT_EQ(q, plain);
     EXPECT_LT(c.g.dot(p), 0.0);
     // The rows switched on are those whose multipliers are not W R p: the switched-on model's
     // weight (offset + R_k p), a push (lambda <= 0), never a pull. They carry their compressed

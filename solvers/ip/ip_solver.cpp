@@ -351,6 +351,9 @@ class IpSolver : public Solver<Dim> {
     report.final_energy = l.final_energy;
     report.hessian_s = test_work.hessian_s;
     report.linear = test_work.linear;
+    report.activated_directions = test_work.activated_directions;  // in its stop tests
+    report.activated_rows = test_work.activated_rows;
+    report.activation_fallbacks = test_work.activation_fallbacks;
     if (!l.error.empty()) {
       r.failed = true;
       r.message = "L-BFGS (NLopt) stopped with '" + l.result + "' at t = " + std::to_string(t) +
@@ -379,7 +382,9 @@ class IpSolver : public Solver<Dim> {
     for (size_t k = 0; k < rows.size() && k < static_cast<size_t>(report.multipliers.size()); ++k) {
       const int i = rows[k];
       if (i < 0) continue;  // a boundary sample's row
-      if (!active[k]) continue;  // a pattern row of weight 0: no constraint, the density's pressure
+      // A pattern row of weight 0 is no constraint (the density's pressure), unless the step
+      // switched it on (NewtonSettings::predict_activations): then its multiplier is not 0.
+      if (!active[k] && report.multipliers[static_cast<long>(k)] == 0) continue;
       pressure_[i] = potential_.bulk().pressure(rho[i], world_.rest_density) - report.multipliers[k] / h2v;
       if (potential_.bulk().settings().compression_only) pressure_[i] = std::max(pressure_[i], 0.0);
     }

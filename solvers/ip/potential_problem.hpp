@@ -75,7 +75,7 @@ class PotentialProblem : public Problem {
  private:
   IncrementalPotential<Dim>& potential_;
   double density_tolerance_;
-  double activation_fraction_ = 0.1;
+  double activation_fraction_ = 0.3;  // IpSettings::activation_threshold's default
   std::vector<int> row_owner_;
   std::vector<char> row_active_;
   std::vector<double> linearization_density_;
