@@ -242,27 +242,20 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
   return llt_.info() == Eigen::Success;
 }
 
-Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) const {
-  const SerialBelow serial(static_cast<int>(b.size()), serial_threshold);
-  Eigen::VectorXd permuted(b.size());
-  for (int i = 0; i < b.size(); ++i) permuted[inverse_[i]] = b[i];
-  const Eigen::VectorXd y = llt_.solve(permuted);
-  Eigen::VectorXd x(b.size());
-  for (int i = 0; i < b.size(); ++i) x[i] = y[inverse_[i]];
+template <class Dense>
+Dense SparseCholesky::solve_in_order(const Dense& b) const {
+  // P A P^T was factorized: permute the right-hand sides in, solve, permute back.
+  const SerialBelow serial(static_cast<int>(b.rows()), serial_threshold);
+  Dense permuted(b.rows(), b.cols());
+  for (int i = 0; i < b.rows(); ++i) permuted.row(inverse_[i]) = b.row(i);
+  const Dense y = llt_.solve(permuted);
+  Dense x(b.rows(), b.cols());
+  for (int i = 0; i < b.rows(); ++i) x.row(i) = y.row(inverse_[i]);
   return x;
 }
 
-Eigen::MatrixXd SparseCholesky::solve(const Eigen::MatrixXd& b) const {
-  const SerialBelow serial(static_cast<int>(b.rows()), serial_threshold);
-  Eigen::MatrixXd permuted(b.rows(), b.cols());
-  for (long c = 0; c < b.cols(); ++c)
-    for (int i = 0; i < b.rows(); ++i) permuted(inverse_[i], c) = b(i, c);
-  const Eigen::MatrixXd y = llt_.solve(permuted);
-  Eigen::MatrixXd x(b.rows(), b.cols());
-  for (long c = 0; c < b.cols(); ++c)
-    for (int i = 0; i < b.rows(); ++i) x(i, c) = y(inverse_[i], c);
-  return x;
-}
+Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) const { return solve_in_order(b); }
+Eigen::MatrixXd SparseCholesky::solve(const Eigen::MatrixXd& b) const { return solve_in_order(b); }
 
 Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& h) {
   Eigen::SparseMatrix<double> H = block_diagonal(h.blocks, h.block_size);

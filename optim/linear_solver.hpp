@@ -120,6 +120,8 @@ class SparseCholesky {
   }
 
  private:
+  template <class Dense>
+  Dense solve_in_order(const Dense& b) const;  // solve() for vectors and matrices
   void order(const Eigen::SparseMatrix<double>& A);
   /// The previous ordering extended to A's rows by their tags (see factorize); false when
   /// there is none to carry.

@@ -116,7 +116,7 @@ class IpSolver : public Solver<Dim> {
     newton_.settings().max_iterations = settings_.max_iterations;
     // The iterative path keeps no factorization to solve again on (NewtonStepSolver::resolve).
     newton_.settings().predict_activations =
-        settings_.predict_activations && linear_name(scene, world.fluid.size()) != to_string(IpLinearSolve::pcg);
+        settings_.predict_activations && newton_.linear_solver().name() != to_string(IpLinearSolve::pcg);
     problem_.set_activation_fraction(settings_.activation_threshold);
     if (settings_.trace_newton) {
       problem_.set_tracing(true);
