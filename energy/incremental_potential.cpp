@@ -1,6 +1,9 @@
 #include "energy/incremental_potential.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <limits>
 
 namespace ipsph {
 
@@ -167,8 +170,12 @@ double IncrementalPotential<Dim>::max_density_change(const Points<Dim>& x, const
   const std::vector<double> before = state_at(x).density;
   probe_.update(x + p);
   double change = 0;
+  // A compression-only bulk energy has nothing below rho0: there only the compressed part
+  // max(rho - rho0, 0) counts, the quantity the energy and the reported compression see.
+  const double floor = bulk_->settings().compression_only ? world_.rest_density
+                                                          : -std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < before.size(); ++i)
-    change = std::max(change, std::abs(probe_.density[i] - before[i]));
+    change = std::max(change, std::abs(std::max(probe_.density[i], floor) - std::max(before[i], floor)));
   return change / world_.rest_density;
 }
 

@@ -824,3 +824,63 @@ TYPED_TEST(Newton, LbfgsReachesTheSameMinimumAsNewton) {
 
 }  // namespace
 }  // namespace ipsph
+
+namespace ipsph {
+namespace {
+
+TYPED_TEST(Newton, DensityFilterCountsOnlyTheCompressedPartOfADensity) {
+  // The stop's density filter (IncrementalPotential::max_density_change). With a
+  // compression-only bulk energy a density below rho0 carries no energy and no reported
+  // compression: two lone particles drawn together change their densities by far more than
+  // 1e-3 rho0 and the filter must see no change; with the energy on both sides it must see
+  // all of it. On a compressed block (above rho0 before and after) both settings agree.
+  constexpr int Dim = TypeParam::value;
+  const double s = 0.01;
+  World<Dim> world = make_tank_world<Dim>(s, 16, 2.2e9);
+  const Points<Dim> block = corner_block<Dim>(s, block_counts(Dim), 0.95, 0.0, 3);
+  Points<Dim> x(Dim, block.cols() + 2);
+  x.leftCols(block.cols()) = block;
+  const int a = static_cast<int>(block.cols()), b = a + 1;
+  x.col(a) = Vec<Dim>::Constant(10 * s);
+  x.col(b) = x.col(a);
+  x(0, b) += 1.5 * s;
+  world.fluid.position = x;
+  world.fluid.velocity = Points<Dim>::Zero(Dim, x.cols());
+
+  Points<Dim> together = Points<Dim>::Zero(Dim, x.cols());
+  together(0, b) = -0.4 * s;  // b toward a
+  Points<Dim> squeeze = Points<Dim>::Zero(Dim, x.cols());
+  squeeze.leftCols(a) = -0.01 * block;  // the block toward the corner, 1 %
+
+  double lone_change[2], block_change[2];
+  for (int tension = 0; tension < 2; ++tension) {
+    PotentialSettings settings;
+    settings.bulk.bulk_modulus = world.bulk_modulus;
+    settings.bulk.compression_only = tension == 0;
+    IncrementalPotential<Dim> potential(world, settings);
+    potential.begin_step(x, world.fluid.velocity, 0.001, 0.001);
+    const std::vector<double> rho = potential.state_at(x).density;
+    const std::vector<double> rho_together = potential.state_at(x + together).density;
+    const std::vector<double> rho_squeezed = potential.state_at(x + squeeze).density;
+    const double rho0 = world.rest_density;
+    // Preconditions: the lone pair stays expanded and moves by much more than the tolerance;
+    // the block's middle is compressed before and after the squeeze.
+    for (int i : {a, b}) {
+      ASSERT_LT(rho_together[i], 0.9 * rho0);
+      ASSERT_GT(std::abs(rho_together[i] - rho[i]), 1e-2 * rho0);
+    }
+    double squeezed = 0;
+    for (int i = 0; i < a; ++i)
+      if (rho[i] > rho0 && rho_squeezed[i] > rho0) squeezed = std::max(squeezed, std::abs(rho_squeezed[i] - rho[i]));
+    ASSERT_GT(squeezed, 1e-3 * rho0);
+    lone_change[tension] = potential.max_density_change(x, together);
+    block_change[tension] = potential.max_density_change(x, squeeze);
+  }
+  EXPECT_EQ(lone_change[0], 0.0) << "a density that stays below rho0 must not hold the stop";
+  EXPECT_GT(lone_change[1], 1e-2);
+  EXPECT_GT(block_change[0], 1e-3);
+  EXPECT_NEAR(block_change[0], block_change[1], 1e-12);
+}
+
+}  // namespace
+}  // namespace ipsph
