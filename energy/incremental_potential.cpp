@@ -171,9 +171,12 @@ double IncrementalPotential<Dim>::max_density_change(const Points<Dim>& x, const
   probe_.update(x + p);
   double change = 0;
   // A compression-only bulk energy has nothing below rho0: there only the compressed part
-  // max(rho - rho0, 0) counts, the quantity the energy and the reported compression see.
-  const double floor = bulk_->settings().compression_only ? world_.rest_density
-                                                          : -std::numeric_limits<double>::infinity();
+  // max(rho - rho0, 0) counts, the quantity the energy and the reported compression see. Not
+  // with the lumped model: it puts the pair curvature of compressed neighbours on free
+  // particles' blocks, more than E has (diag(A, A) >= [A -A; -A A]), so a free particle's
+  // small model step does not mean it has arrived, and its density change is what says so.
+  const bool compressed_part = bulk_->settings().compression_only && settings_.hessian_mode != HessianMode::lumped;
+  const double floor = compressed_part ? world_.rest_density : -std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < before.size(); ++i)
     change = std::max(change, std::abs(std::max(probe_.density[i], floor) - std::max(before[i], floor)));
   return change / world_.rest_density;

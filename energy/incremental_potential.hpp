@@ -67,7 +67,8 @@ class IncrementalPotential {
     bulk_->activations(state_at(x), hessian, p, threshold, out);
   }
   /// max_i |rho_i(x + p) - rho_i(x)| / rho0 (one density evaluation at x + p); with a
-  /// compression-only bulk energy, of max(rho_i, rho0) (a density below rho0 carries no energy).
+  /// compression-only bulk energy, of max(rho_i, rho0) (a density below rho0 carries no
+  /// energy), except with the lumped Hessian model (see the definition).
   double max_density_change(const Points<Dim>& x, const Points<Dim>& p);
   /// Smallest particle-collider distance at x (inf without colliders).
   double min_boundary_distance(const Points<Dim>& x);

@@ -832,18 +832,24 @@ TYPED_TEST(Newton, DensityFilterCountsOnlyTheCompressedPartOfADensity) {
   // The stop's density filter (IncrementalPotential::max_density_change). With a
   // compression-only bulk energy a density below rho0 carries no energy and no reported
   // compression: two lone particles drawn together change their densities by far more than
-  // 1e-3 rho0 and the filter must see no change; with the energy on both sides it must see
-  // all of it. On a compressed block (above rho0 before and after) both settings agree.
+  // 1e-3 rho0 and the filter must see no change; with the energy on both sides (or the lumped
+  // model, whose free particles carry their neighbours' pair curvature) it must see all of it.
+  // A density that crosses rho0 counts with its part above rho0 only. On a compressed block
+  // (above rho0 before and after) every setting agrees.
   constexpr int Dim = TypeParam::value;
   const double s = 0.01;
   World<Dim> world = make_tank_world<Dim>(s, 16, 2.2e9);
   const Points<Dim> block = corner_block<Dim>(s, block_counts(Dim), 0.95, 0.0, 3);
-  Points<Dim> x(Dim, block.cols() + 2);
-  x.leftCols(block.cols()) = block;
-  const int a = static_cast<int>(block.cols()), b = a + 1;
-  x.col(a) = Vec<Dim>::Constant(10 * s);
+  const Points<Dim> cluster = testing_support::lattice<Dim>(3, 1.1 * s, 11 * s);  // 3^Dim, mid-tank
+  const int a = static_cast<int>(block.cols()), b = a + 1, c0 = a + 2;
+  const int centre = c0 + static_cast<int>(cluster.cols()) / 2;
+  Points<Dim> x(Dim, a + 2 + cluster.cols());
+  x.leftCols(a) = block;
+  x.col(a) = Vec<Dim>::Constant(3 * s);  // beyond the support of the block and the cluster
+  x(1, a) = 12 * s;
   x.col(b) = x.col(a);
   x(0, b) += 1.5 * s;
+  x.rightCols(cluster.cols()) = cluster;
   world.fluid.position = x;
   world.fluid.velocity = Points<Dim>::Zero(Dim, x.cols());
 
@@ -851,35 +857,55 @@ TYPED_TEST(Newton, DensityFilterCountsOnlyTheCompressedPartOfADensity) {
   together(0, b) = -0.4 * s;  // b toward a
   Points<Dim> squeeze = Points<Dim>::Zero(Dim, x.cols());
   squeeze.leftCols(a) = -0.01 * block;  // the block toward the corner, 1 %
+  Points<Dim> crush = Points<Dim>::Zero(Dim, x.cols());  // the cluster toward its centre
+  for (int i = c0; i < x.cols(); ++i) crush.col(i) = -0.3 * (x.col(i) - x.col(centre));
 
-  double lone_change[2], block_change[2];
-  for (int tension = 0; tension < 2; ++tension) {
+  struct Case { bool compression_only; HessianMode mode; };
+  const Case cases[3] = {{true, HessianMode::gauss_newton}, {false, HessianMode::gauss_newton},
+                         {true, HessianMode::lumped}};
+  double lone[3], squeezed[3], crushed[3];
+  const double rho0 = world.rest_density;
+  double crossing = 0;  // the centre's part above rho0 after the crush, / rho0
+  for (int k = 0; k < 3; ++k) {
     PotentialSettings settings;
     settings.bulk.bulk_modulus = world.bulk_modulus;
-    settings.bulk.compression_only = tension == 0;
+    settings.bulk.compression_only = cases[k].compression_only;
+    settings.hessian_mode = cases[k].mode;
     IncrementalPotential<Dim> potential(world, settings);
     potential.begin_step(x, world.fluid.velocity, 0.001, 0.001);
     const std::vector<double> rho = potential.state_at(x).density;
     const std::vector<double> rho_together = potential.state_at(x + together).density;
     const std::vector<double> rho_squeezed = potential.state_at(x + squeeze).density;
-    const double rho0 = world.rest_density;
-    // Preconditions: the lone pair stays expanded and moves by much more than the tolerance;
-    // the block's middle is compressed before and after the squeeze.
+    const std::vector<double> rho_crushed = potential.state_at(x + crush).density;
+    // Preconditions: the lone pair stays expanded and changes by much more than the
+    // tolerance; the block's middle is compressed before and after the squeeze; the
+    // cluster's centre crosses rho0.
     for (int i : {a, b}) {
       ASSERT_LT(rho_together[i], 0.9 * rho0);
       ASSERT_GT(std::abs(rho_together[i] - rho[i]), 1e-2 * rho0);
     }
-    double squeezed = 0;
+    double inside = 0;
     for (int i = 0; i < a; ++i)
-      if (rho[i] > rho0 && rho_squeezed[i] > rho0) squeezed = std::max(squeezed, std::abs(rho_squeezed[i] - rho[i]));
-    ASSERT_GT(squeezed, 1e-3 * rho0);
-    lone_change[tension] = potential.max_density_change(x, together);
-    block_change[tension] = potential.max_density_change(x, squeeze);
+      if (rho[i] > rho0 && rho_squeezed[i] > rho0) inside = std::max(inside, std::abs(rho_squeezed[i] - rho[i]));
+    ASSERT_GT(inside, 1e-3 * rho0);
+    ASSERT_LT(rho[centre], 0.99 * rho0);
+    ASSERT_GT(rho_crushed[centre], 1.01 * rho0);
+    crossing = rho_crushed[centre] / rho0 - 1;
+    lone[k] = potential.max_density_change(x, together);
+    squeezed[k] = potential.max_density_change(x, squeeze);
+    crushed[k] = potential.max_density_change(x, crush);
   }
-  EXPECT_EQ(lone_change[0], 0.0) << "a density that stays below rho0 must not hold the stop";
-  EXPECT_GT(lone_change[1], 1e-2);
-  EXPECT_GT(block_change[0], 1e-3);
-  EXPECT_NEAR(block_change[0], block_change[1], 1e-12);
+  EXPECT_EQ(lone[0], 0.0) << "a density that stays below rho0 must not hold the stop";
+  EXPECT_GT(lone[1], 1e-2);
+  EXPECT_EQ(lone[2], lone[1]) << "the lumped model counts every density";
+  EXPECT_GT(squeezed[0], 1e-3);
+  EXPECT_NEAR(squeezed[0], squeezed[1], 1e-12);
+  EXPECT_NEAR(squeezed[0], squeezed[2], 1e-12);
+  // The crossing density counts from rho0: at least the centre's part above it, and less
+  // than the whole change the other settings see.
+  EXPECT_GE(crushed[0], crossing - 1e-12);
+  EXPECT_LT(crushed[0], crushed[1]);
+  EXPECT_EQ(crushed[2], crushed[1]);
 }
 
 }  // namespace
