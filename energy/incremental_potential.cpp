@@ -171,14 +171,19 @@ double IncrementalPotential<Dim>::max_density_change(const Points<Dim>& x, const
   probe_.update(x + p);
   double change = 0;
   // A compression-only bulk energy has nothing below rho0: there only the compressed part
-  // max(rho - rho0, 0) counts, the quantity the energy and the reported compression see. Not
-  // with the lumped model: it puts the pair curvature of compressed neighbours on free
-  // particles' blocks, more than E has (diag(A, A) >= [A -A; -A A]), so a free particle's
-  // small model step does not mean it has arrived, and its density change is what says so.
-  const bool compressed_part = bulk_->settings().compression_only && settings_.hessian_mode != HessianMode::lumped;
-  const double floor = compressed_part ? world_.rest_density : -std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < before.size(); ++i)
-    change = std::max(change, std::abs(std::max(probe_.density[i], floor) - std::max(before[i], floor)));
+  // max(rho - rho0, 0) counts, the quantity the energy and the reported compression see. Only
+  // with the Gauss-Newton model: the lumped and projected models put the (projected) pair
+  // curvature of compressed neighbours on free particles, more than E has, so a free
+  // particle's small model step does not mean it has arrived, and its density change is what
+  // says so.
+  const bool compressed_part =
+      bulk_->settings().compression_only && settings_.hessian_mode == HessianMode::gauss_newton;
+  const double rho_floor =
+      compressed_part ? world_.rest_density : -std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < before.size(); ++i) {
+    const double after = std::max(probe_.density[i], rho_floor);
+    change = std::max(change, std::abs(after - std::max(before[i], rho_floor)));
+  }
   return change / world_.rest_density;
 }
 

@@ -68,7 +68,7 @@ class IncrementalPotential {
   }
   /// max_i |rho_i(x + p) - rho_i(x)| / rho0 (one density evaluation at x + p); with a
   /// compression-only bulk energy, of max(rho_i, rho0) (a density below rho0 carries no
-  /// energy), except with the lumped Hessian model (see the definition).
+  /// energy) with the Gauss-Newton Hessian model (see the definition).
   double max_density_change(const Points<Dim>& x, const Points<Dim>& p);
   /// Smallest particle-collider distance at x (inf without colliders).
   double min_boundary_distance(const Points<Dim>& x);

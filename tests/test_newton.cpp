@@ -5,7 +5,9 @@
 //  (c) a particle at rest without gravity (and a calibrated lattice at rest) stays at rest;
 //  (d) the barrier keeps a particle thrown at a wall at huge speed strictly inside;
 //  (e) the line search's feasible-step bound: Collider::max_step against a bisection on the
-//      distance, for box, sphere and half-space.
+//      distance, for box, sphere and half-space;
+//  (f) the stop's density filter counts the compressed part of a density only (with the
+//      compression-only energy and the Gauss-Newton model).
 
 #include <gtest/gtest.h>
 
@@ -833,7 +835,8 @@ TYPED_TEST(Newton, DensityFilterCountsOnlyTheCompressedPartOfADensity) {
   // compression-only bulk energy a density below rho0 carries no energy and no reported
   // compression: two lone particles drawn together change their densities by far more than
   // 1e-3 rho0 and the filter must see no change; with the energy on both sides (or the lumped
-  // model, whose free particles carry their neighbours' pair curvature) it must see all of it.
+  // and projected models, whose free particles carry their neighbours' pair curvature) it must
+  // see all of it.
   // A density that crosses rho0 counts with its part above rho0 only. On a compressed block
   // (above rho0 before and after) every setting agrees.
   constexpr int Dim = TypeParam::value;
@@ -861,12 +864,12 @@ TYPED_TEST(Newton, DensityFilterCountsOnlyTheCompressedPartOfADensity) {
   for (int i = c0; i < x.cols(); ++i) crush.col(i) = -0.3 * (x.col(i) - x.col(centre));
 
   struct Case { bool compression_only; HessianMode mode; };
-  const Case cases[3] = {{true, HessianMode::gauss_newton}, {false, HessianMode::gauss_newton},
-                         {true, HessianMode::lumped}};
-  double lone[3], squeezed[3], crushed[3];
+  const Case cases[4] = {{true, HessianMode::gauss_newton}, {false, HessianMode::gauss_newton},
+                         {true, HessianMode::lumped}, {true, HessianMode::projected}};
+  double lone[4], squeezed[4], crushed[4];
   const double rho0 = world.rest_density;
   double crossing = 0;  // the centre's part above rho0 after the crush, / rho0
-  for (int k = 0; k < 3; ++k) {
+  for (int k = 0; k < 4; ++k) {
     PotentialSettings settings;
     settings.bulk.bulk_modulus = world.bulk_modulus;
     settings.bulk.compression_only = cases[k].compression_only;
@@ -878,16 +881,21 @@ TYPED_TEST(Newton, DensityFilterCountsOnlyTheCompressedPartOfADensity) {
     const std::vector<double> rho_squeezed = potential.state_at(x + squeeze).density;
     const std::vector<double> rho_crushed = potential.state_at(x + crush).density;
     // Preconditions: the lone pair stays expanded and changes by much more than the
-    // tolerance; the block's middle is compressed before and after the squeeze; the
+    // tolerance; part of the block is compressed before and after the squeeze; the
     // cluster's centre crosses rho0.
     for (int i : {a, b}) {
       ASSERT_LT(rho_together[i], 0.9 * rho0);
       ASSERT_GT(std::abs(rho_together[i] - rho[i]), 1e-2 * rho0);
     }
-    double inside = 0;
-    for (int i = 0; i < a; ++i)
-      if (rho[i] > rho0 && rho_squeezed[i] > rho0) inside = std::max(inside, std::abs(rho_squeezed[i] - rho[i]));
+    // The block's largest change is on a compressed particle (so that every setting sees it).
+    double inside = 0, outside = 0;
+    for (int i = 0; i < a; ++i) {
+      const double change = std::abs(rho_squeezed[i] - rho[i]);
+      if (rho[i] > rho0 && rho_squeezed[i] > rho0) inside = std::max(inside, change);
+      else outside = std::max(outside, change);
+    }
     ASSERT_GT(inside, 1e-3 * rho0);
+    ASSERT_GT(inside, outside);
     ASSERT_LT(rho[centre], 0.99 * rho0);
     ASSERT_GT(rho_crushed[centre], 1.01 * rho0);
     crossing = rho_crushed[centre] / rho0 - 1;
@@ -898,14 +906,17 @@ TYPED_TEST(Newton, DensityFilterCountsOnlyTheCompressedPartOfADensity) {
   EXPECT_EQ(lone[0], 0.0) << "a density that stays below rho0 must not hold the stop";
   EXPECT_GT(lone[1], 1e-2);
   EXPECT_EQ(lone[2], lone[1]) << "the lumped model counts every density";
+  EXPECT_EQ(lone[3], lone[1]) << "the projected model counts every density";
   EXPECT_GT(squeezed[0], 1e-3);
   EXPECT_NEAR(squeezed[0], squeezed[1], 1e-12);
   EXPECT_NEAR(squeezed[0], squeezed[2], 1e-12);
+  EXPECT_NEAR(squeezed[0], squeezed[3], 1e-12);
   // The crossing density counts from rho0: at least the centre's part above it, and less
   // than the whole change the other settings see.
   EXPECT_GE(crushed[0], crossing - 1e-12);
   EXPECT_LT(crushed[0], crushed[1]);
   EXPECT_EQ(crushed[2], crushed[1]);
+  EXPECT_EQ(crushed[3], crushed[1]);
 }
 
 }  // namespace

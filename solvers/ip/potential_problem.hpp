@@ -20,7 +20,7 @@ class PotentialProblem : public Problem {
  public:
   /// density_tolerance > 0: Newton may stop only once a step changes no density by more than
   /// density_tolerance rho0 (docs/design.md §2a); with a compression-only bulk energy, no
-  /// density's compressed part, except with the lumped model
+  /// density's compressed part with the Gauss-Newton model
   /// (IncrementalPotential::max_density_change).
   PotentialProblem(IncrementalPotential<Dim>& potential, double density_tolerance)
       : potential_(potential), density_tolerance_(density_tolerance) {}
