@@ -56,7 +56,8 @@ def figures(run):
            "particles": summary.get("particles", ""), "threads": summary.get("threads", ""),
            "peak_memory_mib": "" if run["status"] == "unknown_path"
            else peak_memory(run["dir"], summary)}
-    if steps:
+    # A failed run writes the step it failed in (steps.csv, NaN iterations): not a measured step.
+    if steps and run["status"] not in ("failed", "timeout", "unknown_path"):
         n = len(steps)
         per_step = float(steps[-1]["wall_time_s"]) / n
         row.update(steps=n, simulated_time=float(steps[-1]["time"]),
