@@ -6,8 +6,11 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
+#include <random>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "common/structured_hessian.hpp"
 #include "scenes/scene.hpp"
@@ -30,6 +33,32 @@ Points<Dim> lattice(int per_axis, double spacing, double origin) {
     }
   }
   return x;
+}
+
+/// A lattice block of counts[d] particles (spacing compression * s) in the tank's lower
+/// corner, jittered by +-jitter s; feasible (every particle at least 0.25 s from the walls).
+template <int Dim>
+Points<Dim> corner_block(double spacing, const std::vector<int>& counts, double compression,
+                         double jitter, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-jitter, jitter);
+  int n = 1;
+  for (int d = 0; d < Dim; ++d) n *= counts[d];
+  Points<Dim> x(Dim, n);
+  for (int k = 0; k < n; ++k) {
+    int rest = k;
+    for (int d = 0; d < Dim; ++d) {
+      const int idx = rest % counts[d];
+      rest /= counts[d];
+      x(d, k) = spacing * std::max(0.25, compression * (idx + 0.5) + u(rng));
+    }
+  }
+  return x;
+}
+
+/// The block sizes the solver tests use: 7 x 6 in 2D, 4 x 4 x 3 in 3D.
+inline std::vector<int> block_counts(int dim) {
+  return dim == 2 ? std::vector<int>{7, 6} : std::vector<int>{4, 4, 3};
 }
 
 template <int Dim>

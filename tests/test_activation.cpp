@@ -55,21 +55,12 @@ struct SwitchingCase {
   explicit SwitchingCase(double bulk_modulus) : world(testing_support::tank_world<Dim>(s, 10, bulk_modulus)) {
     world.gravity = Vec<Dim>::Zero();
     world.gravity[1] = -9.81;
-    const std::vector<int> counts = Dim == 2 ? std::vector<int>{7, 6} : std::vector<int>{4, 4, 3};
-    std::mt19937 rng(11);
-    std::uniform_real_distribution<double> jitter(-0.1, 0.1), speed(-0.5, 0.5);
-    int n = 1;
-    for (int d = 0; d < Dim; ++d) n *= counts[d];
-    x_n.resize(Dim, n);
-    v_n.resize(Dim, n);
-    for (int k = 0; k < n; ++k) {
-      int rest = k;
-      for (int d = 0; d < Dim; ++d) {
-        x_n(d, k) = s * std::max(0.3, 0.99 * (rest % counts[d] + 0.5) + jitter(rng));
-        v_n(d, k) = speed(rng) - (d == 1 ? 0.5 : 0.0);
-        rest /= counts[d];
-      }
-    }
+    x_n = testing_support::corner_block<Dim>(s, testing_support::block_counts(Dim), 0.99, 0.1, 11);
+    std::mt19937 rng(12);
+    std::uniform_real_distribution<double> speed(-0.5, 0.5);
+    v_n.resize(Dim, x_n.cols());
+    for (int k = 0; k < x_n.cols(); ++k)
+      for (int d = 0; d < Dim; ++d) v_n(d, k) = speed(rng) - (d == 1 ? 0.5 : 0.0);
     world.fluid.position = x_n;
     world.fluid.velocity = v_n;
     settings.bulk.bulk_modulus = bulk_modulus;

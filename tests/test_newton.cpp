@@ -39,6 +39,8 @@ namespace ipsph {
 namespace {
 
 using testing_support::as_points;
+using testing_support::block_counts;
+using testing_support::corner_block;
 using testing_support::flat;
 
 bool verbose() { return std::getenv("IPSPH_TEST_VERBOSE") != nullptr; }
@@ -85,36 +87,11 @@ World<Dim> make_tank_world(double spacing, int cells, double bulk_modulus) {
   return testing_support::tank_world<Dim>(spacing, cells, bulk_modulus);
 }
 
-/// A lattice block of counts[d] particles (spacing compression * s) in the tank's lower
-/// corner, jittered by +-jitter s; feasible (every particle at least 0.25 s from the walls).
-template <int Dim>
-Points<Dim> corner_block(double spacing, const std::vector<int>& counts, double compression,
-                         double jitter, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(-jitter, jitter);
-  int n = 1;
-  for (int d = 0; d < Dim; ++d) n *= counts[d];
-  Points<Dim> x(Dim, n);
-  for (int k = 0; k < n; ++k) {
-    int rest = k;
-    for (int d = 0; d < Dim; ++d) {
-      const int idx = rest % counts[d];
-      rest /= counts[d];
-      x(d, k) = spacing * std::max(0.25, compression * (idx + 0.5) + u(rng));
-    }
-  }
-  return x;
-}
-
 template <class T>
 class Newton : public testing_support::SingleThreadTest {};
 using testing_support::DimensionName;
 using testing_support::Dimensions;
 TYPED_TEST_SUITE(Newton, Dimensions, DimensionName);
-
-std::vector<int> block_counts(int dim) {
-  return dim == 2 ? std::vector<int>{7, 6} : std::vector<int>{4, 4, 3};
-}
 
 // ---------------------------------------------------------------------------------------------
 // (a) Full and Schur steps.
