@@ -23,6 +23,11 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
     it.curvature_jump = jump > 0 && jump < settings_.curvature_jump_below * alpha;
     if (it.curvature_jump) alpha = jump;
   }
+  if (settings_.reversal_step && !it.stop_accepted) {
+    const double secant = reversal_length(p);
+    it.reversal_step = secant > 0 && secant < alpha;
+    if (it.reversal_step) alpha = secant;
+  }
   Eigen::VectorXd trial;
   double trial_energy = energy;
   bool accepted = false;
@@ -37,12 +42,21 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
     alpha *= 0.5;
   }
   if (it.curvature_jump) ++report.curvature_jumps;
+  if (it.reversal_step) ++report.reversal_steps;
   report.backtracks += it.backtracks;
   report.line_search_s += seconds_since(start);
   if (!accepted) return energy;
   it.alpha = alpha;
+  last_step_ = alpha * p;
   x.swap(trial);
   return trial_energy;
+}
+
+double ProjectedNewton::reversal_length(const Eigen::VectorXd& p) const {
+  if (last_step_.size() != p.size()) return 0.0;
+  const double ss = last_step_.squaredNorm(), ps = p.dot(last_step_);
+  if (!(ss > 0) || !(ps < -settings_.reversal_cosine * std::sqrt(ss) * p.norm())) return 0.0;
+  return 1.0 / (1.0 - ps / ss);
 }
 
 double ProjectedNewton::parabola_minimizer(Problem& problem, const Eigen::VectorXd& x,
@@ -97,6 +111,7 @@ StopTest ProjectedNewton::stop_test(Problem& problem, const Eigen::VectorXd& x,
 
 NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
   NewtonReport report;
+  last_step_.resize(0);
   double energy = problem.value(x);
   if (!std::isfinite(energy)) throw std::invalid_argument("Newton: the start point is infeasible");
   if (settings_.record_energies) report.energies.push_back(energy);

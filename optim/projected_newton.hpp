@@ -26,6 +26,7 @@ struct NewtonIteration {
   double alpha = 0;               // accepted step length (0: no decrease found)
   int backtracks = 0;
   bool curvature_jump = false;    // the line search jumped to the probed parabola's minimizer
+  bool reversal_step = false;     // ... started at the secant step of a reversal (reversal_step)
   bool small = false;             // |p|_inf < step_tolerance
   bool stop_accepted = false;     // ... and the problem accepted the stop
 };
@@ -47,6 +48,15 @@ struct NewtonSettings {
   bool curvature_step = false;
   double curvature_probe = 1.0 / 128;
   double curvature_jump_below = 1.0;  // jump only to t* below this fraction of the first trial
+  /// When p points back along the last accepted step s (cos(p, s) < -reversal_cosine), the
+  /// last step overshot along s: in one dimension, a model of curvature k against E's K turns
+  /// p_k into p_{k+1} = (1 - K / k) p_k, so with r = p.s / |s|^2 < 0 the minimizer along p is
+  /// at t = 1 / (1 - r). The line search starts there (no evaluation spent), except on the
+  /// direction whose stop is accepted, which is taken whole as the stop test judged it. It
+  /// ends the two-cycles of single particles at the kink of the compression-only energy
+  /// (docs/solver.md, "The reversal step").
+  bool reversal_step = false;
+  double reversal_cosine = 0.7;
   /// After each Newton solve, switch on the bulk rows the step carries past their bound and
   /// solve the model again on the same factorization (optim/row_activation.hpp).
   bool predict_activations = false;
@@ -59,6 +69,7 @@ struct NewtonReport {
   int iterations = 0;              // Newton directions computed (one factorization each)
   int backtracks = 0;              // rejected trials in all line searches
   int curvature_jumps = 0;         // line searches that jumped to t* (curvature_step)
+  int reversal_steps = 0;          // line searches started at a reversal's secant step
   int line_search_failures = 0;    // line searches that found no decrease
   bool converged = false;
   bool hit_cap = false;
@@ -116,9 +127,14 @@ class ProjectedNewton {
   double parabola_minimizer(Problem& problem, const Eigen::VectorXd& x, const Eigen::VectorXd& p,
                             double energy, double tau) const;
 
+  /// The reversal's secant step length for p (reversal_step), or 0 where p is no reversal of
+  /// the last accepted step.
+  double reversal_length(const Eigen::VectorXd& p) const;
+
   NewtonSettings settings_;
   std::unique_ptr<NewtonStepSolver> linear_;
   Eigen::VectorXd gradient_;
+  Eigen::VectorXd last_step_;  // the last accepted x_{k+1} - x_k of this minimize() (empty: none)
   StructuredHessian hessian_;
 };
 

@@ -141,6 +141,9 @@ struct IpSettings {
   // g) exceeds curvature_step_above (never for the linearized bulk model).
   IpCurvatureStep curvature_step = IpCurvatureStep::automatic;
   double curvature_step_above = 0.25;
+  // A direction that points back along the last accepted step starts its line search at the
+  // secant estimate of the minimizer along it (NewtonSettings::reversal_step).
+  bool reversal_step = true;
   double velocity_tolerance = 0.01;  // fraction of max(h|g|, characteristic speed)
   double density_tolerance = 1e-3;   // eps_rho: the step changes no density by more than this
   int max_iterations = 100;

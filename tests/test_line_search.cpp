@@ -45,18 +45,20 @@ class UnderModelledQuadratic : public Problem {
   double shortfall_;
 };
 
-/// Newton from x; `first` receives the first iteration's record.
+/// Newton from x; `first` receives the first iteration's record, `all` every one.
 NewtonReport minimize(bool curvature_step, Eigen::VectorXd& x, UnderModelledQuadratic& problem,
-                      NewtonIteration* first = nullptr) {
+                      NewtonIteration* first = nullptr, bool reversal_step = false,
+                      std::vector<NewtonIteration>* all = nullptr) {
   NewtonSettings settings;
+  settings.reversal_step = reversal_step;
   // On |p|, which is 40 times the distance to the minimizer here: well above round-off of E.
   settings.step_tolerance = 1e-6;
   settings.max_iterations = 60;
   settings.curvature_step = curvature_step;
-  if (first)
-    settings.on_iteration = [first](const NewtonIteration& it) {
-      if (it.iteration == 1) *first = it;
-    };
+  settings.on_iteration = [first, all](const NewtonIteration& it) {
+    if (first && it.iteration == 1) *first = it;
+    if (all) all->push_back(it);
+  };
   ProjectedNewton newton(settings, make_newton_step_solver("full", LinearSolveSettings{}));
   return newton.minimize(problem, x);
 }
@@ -96,6 +98,71 @@ TEST(LineSearch, CurvatureStepKeepsAnExactModelsFullStep) {
   EXPECT_LE(report.iterations, 2);
   EXPECT_EQ(report.curvature_jumps, 0);
   EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-12);
+}
+
+TEST(LineSearch, ReversalStepEndsTheTwoCycleOfAModelWithTooLittleCurvature) {
+  // The model has 1/1.9 of E's curvature: every full step overshoots the minimizer by 0.9 of
+  // the distance, E falls, and the iterates two-cycle around the minimizer, shrinking by 0.9
+  // per iteration (the single particles at the compression-only kink, docs/solver.md). The
+  // second direction points back along the first step with r = p.s / |s|^2 = -0.9, and its
+  // secant step 1 / (1 - r) = 1 / 1.9 lands on the minimizer.
+  const Eigen::VectorXd a = Eigen::VectorXd::LinSpaced(5, 1.0, 2.0);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(5, -1.0, 1.0);
+  UnderModelledQuadratic problem(a, b, 1.9);
+
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(5);
+  std::vector<NewtonIteration> its;
+  const NewtonReport with = minimize(false, x, problem, nullptr, true, &its);
+  EXPECT_TRUE(with.converged);
+  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-9);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_LE(with.iterations, 3);  // full step, secant step onto the minimizer, the stop
+  EXPECT_FALSE(its[0].reversal_step);
+  EXPECT_DOUBLE_EQ(its[0].alpha, 1.0);
+  EXPECT_TRUE(its[1].reversal_step);
+  EXPECT_NEAR(its[1].alpha, 1.0 / 1.9, 1e-12);
+  EXPECT_EQ(with.reversal_steps, 1);
+  for (const NewtonIteration& it : its) EXPECT_LT(it.energy_after, it.energy_before);
+
+  Eigen::VectorXd y = Eigen::VectorXd::Zero(5);
+  const NewtonReport without = minimize(false, y, problem);
+  // 0.9 per iteration from a distance of about 1 to a step of 1e-6: ~130 iterations.
+  EXPECT_TRUE(without.hit_cap);
+  EXPECT_EQ(without.reversal_steps, 0);
+}
+
+TEST(LineSearch, ReversalStepLeavesAModelWithTooMuchCurvatureAlone) {
+  // Twice E's curvature: each step covers half the distance, the next direction points the
+  // same way (no reversal), and the line search keeps its full step.
+  UnderModelledQuadratic problem(Eigen::VectorXd::Constant(4, 2.0), Eigen::VectorXd::Ones(4), 0.5);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(4), y = x;
+  std::vector<NewtonIteration> with_its, without_its;
+  const NewtonReport with = minimize(false, x, problem, nullptr, true, &with_its);
+  const NewtonReport without = minimize(false, y, problem, nullptr, false, &without_its);
+  EXPECT_TRUE(with.converged);
+  EXPECT_EQ(with.reversal_steps, 0);
+  EXPECT_EQ(with.iterations, without.iterations);
+  EXPECT_EQ(x, y);
+}
+
+TEST(LineSearch, ReversalStepTakesTheDirectionWhoseStopIsAcceptedWhole) {
+  // A model with 1/1.5 of E's curvature and a coarse stop: the direction the stop test
+  // accepts is a reversal of the step before it, but the stop test judged the whole step, so
+  // the whole step is taken (alpha = 1).
+  UnderModelledQuadratic problem(Eigen::VectorXd::Constant(3, 1.0), Eigen::VectorXd::Ones(3), 1.5);
+  NewtonSettings settings;
+  settings.step_tolerance = 0.8;  // |p| = 1.5 at the start, 0.75 (a reversal) after it
+  settings.reversal_step = true;
+  std::vector<NewtonIteration> its;
+  settings.on_iteration = [&its](const NewtonIteration& it) { its.push_back(it); };
+  ProjectedNewton newton(settings, make_newton_step_solver("full", LinearSolveSettings{}));
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(3);
+  const NewtonReport report = newton.minimize(problem, x);
+  ASSERT_TRUE(report.converged);
+  ASSERT_EQ(its.size(), 2u);
+  EXPECT_TRUE(its.back().stop_accepted);
+  EXPECT_FALSE(its.back().reversal_step);
+  EXPECT_DOUBLE_EQ(its.back().alpha, 1.0);
 }
 
 struct DamBreakSteps {

@@ -72,6 +72,7 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
   report.iterations += pre.iterations;
   report.backtracks += pre.backtracks;
   report.curvature_jumps += pre.curvature_jumps;
+  report.reversal_steps += pre.reversal_steps;
   report.line_search_failures += pre.line_search_failures;
   report.activated_directions += pre.activated_directions;
   report.activated_rows += pre.activated_rows;
@@ -114,6 +115,7 @@ class IpSolver : public Solver<Dim> {
                 make_newton_step_solver(linear_name(scene, world.fluid.size()), linear_settings(scene))),
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
+    newton_.settings().reversal_step = settings_.reversal_step;
     // The iterative path keeps no factorization to solve again on (NewtonStepSolver::resolve).
     newton_.settings().predict_activations =
         settings_.predict_activations && newton_.linear_solver().name() != to_string(IpLinearSolve::pcg);
@@ -469,6 +471,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                                           ? nlohmann::json("auto")
                                           : nlohmann::json(settings_.curvature_step == IpCurvatureStep::on)},
                    {"curvature_step_above", settings_.curvature_step_above},
+                   {"reversal_step", settings_.reversal_step},
                    {"active_margin", settings_.active_margin},
                    {"monotone_active_set", settings_.monotone_active_set},
                    {"predict_activations", newton_.settings().predict_activations},

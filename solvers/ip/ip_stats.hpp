@@ -21,6 +21,7 @@ struct IpStats {
   int iterations_max = 0;
   long backtracks = 0;
   long curvature_jumps = 0;  // line searches started at the probed parabola's minimizer
+  long reversal_steps = 0;   // line searches started at a reversal's secant step
   long curvature_step_steps = 0;  // steps that ran with the curvature step (auto: chosen)
   int line_search_failures = 0;
   // Newton directions solved again with bulk rows switched on, those rows, and directions
@@ -61,6 +62,7 @@ struct IpStats {
     iterations_max = std::max(iterations_max, report.iterations);
     backtracks += report.backtracks;
     curvature_jumps += report.curvature_jumps;
+    reversal_steps += report.reversal_steps;
     line_search_failures += report.line_search_failures;
     activated_directions += report.activated_directions;
     activated_rows += report.activated_rows;
@@ -93,6 +95,7 @@ struct IpStats {
         {"iterations_max", iterations_max},
         {"backtracks", backtracks},
         {"curvature_jumps", curvature_jumps},
+        {"reversal_steps", reversal_steps},
         {"curvature_step_steps", curvature_step_steps},
         {"line_search_failures", line_search_failures},
         {"activations", {activated_directions, activated_rows, activation_fallbacks}},
@@ -118,6 +121,7 @@ struct IpStats {
     iterations_max = j.at("iterations_max");
     backtracks = j.at("backtracks");
     curvature_jumps = j.value("curvature_jumps", 0L);
+    reversal_steps = j.value("reversal_steps", 0L);  // absent in older checkpoints
     curvature_step_steps = j.value("curvature_step_steps", 0L);  // absent in older checkpoints
     line_search_failures = j.at("line_search_failures");
     const std::vector<long> a = j.value("activations", std::vector<long>{0, 0, 0});  // absent in older checkpoints
@@ -151,6 +155,7 @@ struct IpStats {
     summary["newton_iterations_mean"] = steps ? static_cast<double>(iterations_total) / steps : 0.0;
     summary["line_search_backtracks"] = backtracks;
     summary["line_search_curvature_jumps"] = curvature_jumps;
+    summary["line_search_reversal_steps"] = reversal_steps;
     summary["curvature_step_steps"] = curvature_step_steps;
     summary["line_search_failures"] = line_search_failures;
     summary["activations"] = {{"directions", activated_directions},

@@ -30,6 +30,7 @@ long count_difference(A a_begin, A a_end, B b_begin, B b_end) {
 const char* limiter(const NewtonIteration& it) {
   if (it.alpha == 0) return "no_decrease";
   if (it.backtracks > 0) return "backtracking";
+  if (it.reversal_step) return "reversal";
   if (it.feasible_alpha < 1) return "barrier";
   return "none";
 }
