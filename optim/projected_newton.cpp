@@ -23,7 +23,7 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
     it.curvature_jump = jump > 0 && jump < settings_.curvature_jump_below * alpha;
     if (it.curvature_jump) alpha = jump;
   }
-  if (settings_.reversal_step && !it.stop_accepted) {
+  if (settings_.reversal_step && !it.stop_accepted && !it.curvature_jump) {
     const double secant = reversal_length(p);
     it.reversal_step = secant > 0 && secant < alpha;
     if (it.reversal_step) alpha = secant;
@@ -47,16 +47,19 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
   report.line_search_s += seconds_since(start);
   if (!accepted) return energy;
   it.alpha = alpha;
-  last_step_ = alpha * p;
+  last_direction_ = p;
+  last_alpha_ = alpha;
   x.swap(trial);
   return trial_energy;
 }
 
 double ProjectedNewton::reversal_length(const Eigen::VectorXd& p) const {
-  if (last_step_.size() != p.size()) return 0.0;
-  const double ss = last_step_.squaredNorm(), ps = p.dot(last_step_);
-  if (!(ss > 0) || !(ps < -settings_.reversal_cosine * std::sqrt(ss) * p.norm())) return 0.0;
-  return 1.0 / (1.0 - ps / ss);
+  // In one dimension the last step alpha_0 p_0 leaves p = q p_0 with q = 1 - alpha_0 K / k (model
+  // curvature k, E's K), so E's minimizer along p is at t = k / K = alpha_0 / (1 - q).
+  if (last_direction_.size() != p.size()) return 0.0;
+  const double pp = last_direction_.squaredNorm(), q = p.dot(last_direction_);
+  if (!(pp > 0) || !(q < -settings_.reversal_cosine * std::sqrt(pp) * p.norm())) return 0.0;
+  return last_alpha_ / (1.0 - q / pp);
 }
 
 double ProjectedNewton::parabola_minimizer(Problem& problem, const Eigen::VectorXd& x,
@@ -111,7 +114,7 @@ StopTest ProjectedNewton::stop_test(Problem& problem, const Eigen::VectorXd& x,
 
 NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
   NewtonReport report;
-  last_step_.resize(0);
+  last_direction_.resize(0);
   double energy = problem.value(x);
   if (!std::isfinite(energy)) throw std::invalid_argument("Newton: the start point is infeasible");
   if (settings_.record_energies) report.energies.push_back(energy);

@@ -48,13 +48,14 @@ struct NewtonSettings {
   bool curvature_step = false;
   double curvature_probe = 1.0 / 128;
   double curvature_jump_below = 1.0;  // jump only to t* below this fraction of the first trial
-  /// When p points back along the last accepted step s (cos(p, s) < -reversal_cosine), the
-  /// last step overshot along s: in one dimension, a model of curvature k against E's K turns
-  /// p_k into p_{k+1} = (1 - K / k) p_k, so with r = p.s / |s|^2 < 0 the minimizer along p is
-  /// at t = 1 / (1 - r). The line search starts there (no evaluation spent), except on the
-  /// direction whose stop is accepted, which is taken whole as the stop test judged it. It
-  /// ends the two-cycles of single particles at the kink of the compression-only energy
-  /// (docs/solver.md, "The reversal step").
+  /// When p points back along the last accepted direction p0 (cos(p, p0) < -reversal_cosine),
+  /// the last step alpha0 p0 overshot: in one dimension, a model of curvature k against E's K
+  /// turns p0 into p = (1 - alpha0 K / k) p0, so with q = p.p0 / |p0|^2 < 0 E's minimizer
+  /// along p is at t = alpha0 / (1 - q). The line search starts there when it is shorter than
+  /// its first trial (no evaluation spent), except on the direction whose stop is accepted
+  /// (taken as the stop test judged it) and where the curvature step already jumped (its probe
+  /// measured E along p itself). It ends the two-cycles of single particles at the kink of the
+  /// compression-only energy (docs/solver.md, "The reversal step").
   bool reversal_step = false;
   double reversal_cosine = 0.7;
   /// After each Newton solve, switch on the bulk rows the step carries past their bound and
@@ -134,7 +135,9 @@ class ProjectedNewton {
   NewtonSettings settings_;
   std::unique_ptr<NewtonStepSolver> linear_;
   Eigen::VectorXd gradient_;
-  Eigen::VectorXd last_step_;  // the last accepted x_{k+1} - x_k of this minimize() (empty: none)
+  // The last accepted iteration of this minimize(): its direction (empty: none) and step length.
+  Eigen::VectorXd last_direction_;
+  double last_alpha_ = 0;
   StructuredHessian hessian_;
 };
 

@@ -10,6 +10,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -23,11 +24,14 @@
 namespace ipsph {
 namespace {
 
-/// E = 1/2 x^T A x - b^T x, A diagonal; the Hessian it reports is A / model_shortfall.
+/// E = 1/2 x^T A x - b^T x, A diagonal; the Hessian it reports is A / model_shortfall (one
+/// shortfall for all coordinates, or one each).
 class UnderModelledQuadratic : public Problem {
  public:
   UnderModelledQuadratic(Eigen::VectorXd a, Eigen::VectorXd b, double shortfall)
-      : a_(std::move(a)), b_(std::move(b)), shortfall_(shortfall) {}
+      : UnderModelledQuadratic(a, b, Eigen::VectorXd::Constant(a.size(), shortfall)) {}
+  UnderModelledQuadratic(Eigen::VectorXd a, Eigen::VectorXd b, Eigen::VectorXd shortfall)
+      : a_(std::move(a)), b_(std::move(b)), shortfall_(std::move(shortfall)) {}
   double value(const Eigen::VectorXd& x) override {
     return 0.5 * x.dot(a_.cwiseProduct(x)) - b_.dot(x);
   }
@@ -36,13 +40,16 @@ class UnderModelledQuadratic : public Problem {
   }
   void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
     h.reset(1, static_cast<int>(x.size()));
-    for (int i = 0; i < x.size(); ++i) h.blocks(0, i) = a_[i] / shortfall_;
+    for (int i = 0; i < x.size(); ++i) h.blocks(0, i) = a_[i] / shortfall_[i];
   }
   Eigen::VectorXd minimizer() const { return b_.cwiseQuotient(a_); }
+  /// A feasible-step bound t for every direction (Problem::max_step; default: none).
+  void set_step_bound(double t) { bound_ = t; }
+  double max_step(const Eigen::VectorXd&, const Eigen::VectorXd&) override { return bound_; }
 
  private:
-  Eigen::VectorXd a_, b_;
-  double shortfall_;
+  Eigen::VectorXd a_, b_, shortfall_;
+  double bound_ = std::numeric_limits<double>::infinity();
 };
 
 /// Newton from x; `first` receives the first iteration's record, `all` every one.
@@ -122,7 +129,9 @@ TEST(LineSearch, ReversalStepEndsTheTwoCycleOfAModelWithTooLittleCurvature) {
   EXPECT_TRUE(its[1].reversal_step);
   EXPECT_NEAR(its[1].alpha, 1.0 / 1.9, 1e-12);
   EXPECT_EQ(with.reversal_steps, 1);
-  for (const NewtonIteration& it : its) EXPECT_LT(it.energy_after, it.energy_before);
+  EXPECT_LT(its[0].energy_after, its[0].energy_before);
+  EXPECT_LT(its[1].energy_after, its[1].energy_before);
+  for (const NewtonIteration& it : its) EXPECT_LE(it.energy_after, it.energy_before);  // the stop: round-off
 
   Eigen::VectorXd y = Eigen::VectorXd::Zero(5);
   const NewtonReport without = minimize(false, y, problem);
@@ -143,6 +152,66 @@ TEST(LineSearch, ReversalStepLeavesAModelWithTooMuchCurvatureAlone) {
   EXPECT_EQ(with.reversal_steps, 0);
   EXPECT_EQ(with.iterations, without.iterations);
   EXPECT_EQ(x, y);
+}
+
+TEST(LineSearch, ReversalStepAfterAShortenedStepUsesThatStepsLength) {
+  // The model has 1/3 of E's curvature and a feasible-step bound holds every step to
+  // alpha <= 1/2. The first step, alpha0 = 1/2 of p0 = 3 times the distance, leaves -1/2 of
+  // the error: the next direction is q = -1/2 times p0, and E's minimizer along it is at
+  // alpha0 / (1 - q) = 1/3. A rule that took the last step for a full one would start at
+  // 1/2 and land on the far side again.
+  UnderModelledQuadratic problem(Eigen::VectorXd::Constant(2, 1.0), Eigen::VectorXd::Ones(2), 3.0);
+  problem.set_step_bound(0.5 / NewtonSettings{}.feasible_fraction);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(2);
+  std::vector<NewtonIteration> its;
+  const NewtonReport report = minimize(false, x, problem, nullptr, true, &its);
+  EXPECT_TRUE(report.converged);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_NEAR(its[0].alpha, 0.5, 1e-12);
+  EXPECT_TRUE(its[1].reversal_step);
+  EXPECT_NEAR(its[1].alpha, 1.0 / 3, 1e-12);
+  EXPECT_LE(report.iterations, 3);  // the bounded step, the secant step onto the minimizer, the stop
+  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-9);
+}
+
+TEST(LineSearch, ReversalStepNeedsTheDirectionToPointBack) {
+  // Two coordinates: one overshot (model 1/1.9 of E's curvature: q = -0.9), one undershot
+  // (model twice E's: q = +0.5). From the error (-1, -4) the second direction makes an angle
+  // of cos = -0.23 with the first: below 90 degrees of a reversal, not a reversal by the
+  // rule's -0.7. Its p.p0 < 0 alone would have given the secant step.
+  Eigen::VectorXd shortfall(2);
+  shortfall << 1.9, 0.5;
+  UnderModelledQuadratic problem(Eigen::VectorXd::Ones(2), Eigen::Vector2d(1.0, 4.0), shortfall);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(2);
+  std::vector<NewtonIteration> its;
+  minimize(false, x, problem, nullptr, true, &its);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_DOUBLE_EQ(its[0].alpha, 1.0);
+  EXPECT_FALSE(its[1].reversal_step);
+  EXPECT_DOUBLE_EQ(its[1].alpha, 1.0);
+}
+
+TEST(LineSearch, ReversalStepForgetsTheLastMinimizationsStep) {
+  // One solver, two minimizations. The first ends on one full step toward +; the second
+  // starts on the far side of the minimizer, so its first direction points back along the
+  // first solve's last step. Remembered across the two, it would be taken as a reversal.
+  UnderModelledQuadratic problem(Eigen::VectorXd::Ones(3), Eigen::VectorXd::Ones(3), 1.9);
+  NewtonSettings settings;
+  settings.reversal_step = true;
+  settings.step_tolerance = 10;  // the first solve stops on its first direction
+  std::vector<NewtonIteration> its;
+  settings.on_iteration = [&its](const NewtonIteration& it) { its.push_back(it); };
+  ProjectedNewton newton(settings, make_newton_step_solver("full", LinearSolveSettings{}));
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(3);
+  ASSERT_TRUE(newton.minimize(problem, x).converged);
+  ASSERT_EQ(its.size(), 1u);
+  newton.settings().step_tolerance = 1e-6;
+  its.clear();
+  Eigen::VectorXd y = Eigen::VectorXd::Constant(3, 2.0);  // the mirror image of the start
+  newton.minimize(problem, y);
+  ASSERT_FALSE(its.empty());
+  EXPECT_FALSE(its[0].reversal_step);
+  EXPECT_DOUBLE_EQ(its[0].alpha, 1.0);
 }
 
 TEST(LineSearch, ReversalStepTakesTheDirectionWhoseStopIsAcceptedWhole) {
@@ -204,7 +273,10 @@ TEST(LineSearch, CurvatureStepCutsTheRealWaterDamBreaksIterationsAt5ms) {
   // Measured on this build: 14.95 against 25.9 Newton iterations per step over the first
   // 0.1 s (docs/solver.md); here 0.05 s. The model misses most of the bulk curvature along
   // Newton's direction, and halving stops far below the parabola's minimizer.
-  const DamBreakSteps with = dam_break_at_5ms(true), without = dam_break_at_5ms(false);
+  // The reversal step is off in both: with halving it cuts the count too (109 against 173
+  // here), and its own tests are the LineSearch.ReversalStep* ones.
+  const std::vector<std::string> alone = {"solvers.ip.reversal_step=false"};
+  const DamBreakSteps with = dam_break_steps(5e-3, "true", alone), without = dam_break_steps(5e-3, "false", alone);
   EXPECT_EQ(with.failed, 0);
   EXPECT_EQ(without.failed, 0);
   EXPECT_EQ(with.penetrations, 0);

@@ -175,6 +175,12 @@ TEST(SceneParser, WrongType) {
       "solvers.ip.curvature_step", "expected true, false or \"auto\", got \"always\"");
 }
 
+TEST(SceneParser, ReversalStepIsOnUnlessTheSceneTurnsItOff) {
+  EXPECT_TRUE(load_scene(write_scene("reversal_default", minimal_scene())).ip.reversal_step);
+  EXPECT_FALSE(load_scene(write_scene("reversal_off", minimal_scene()), {"solvers.ip.reversal_step=false"})
+                   .ip.reversal_step);
+}
+
 TEST(SceneParser, CurvatureStepTakesABooleanOrAuto) {
   EXPECT_EQ(load_scene(write_scene("curvature_default", minimal_scene())).ip.curvature_step,
             IpCurvatureStep::automatic);
