@@ -91,7 +91,7 @@ if [[ $generate_only -eq 0 ]]; then
     start=$SECONDS
     status=0
     "$ipsph" "${command[@]:1}" > "$out/compare.txt" || status=$?
-    printf '%s\n%s\n%s\n%s\n' "$title" "${command[*]}" "$((SECONDS - start))" "$status" > "$out/case.txt"
+    printf '%s\n%s\n%s\n%s\n%s\n' "$title" "${command[*]}" "$((SECONDS - start))" "$status" "$(date +%F)" > "$out/case.txt"
     if [[ $status -ne 0 ]]; then
       echo "== $id: ipsph compare exited with status $status (see $out/compare.txt)" >&2
       rm -f "$out/compare.csv"  # not a result: run again next time

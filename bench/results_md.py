@@ -209,6 +209,25 @@ def read_lines(path):
         return []
 
 
+def run_date(root, info, result):
+    """The day a case ran: case.txt's fifth line (written since 2026-12-17); else the date of
+    the last commit of its result (a clone's files all carry the clone's time); else the file's
+    time."""
+    if len(info) > 4:
+        try:
+            return datetime.date.fromisoformat(info[4].strip())
+        except ValueError:
+            pass
+    try:
+        day = subprocess.run(["git", "-C", root, "log", "-1", "--format=%cs", "--", os.path.relpath(result, root)],
+                             capture_output=True, text=True, check=True).stdout.strip()
+        if day:
+            return datetime.date.fromisoformat(day)
+    except (OSError, subprocess.CalledProcessError, ValueError):
+        pass
+    return datetime.date.fromtimestamp(os.path.getmtime(result))
+
+
 def case_section(root, case_id, title, scene, extra, kept):
     folder = os.path.join("docs", "results", case_id)
     compare_md = os.path.join(root, folder, "compare.md")
@@ -218,7 +237,7 @@ def case_section(root, case_id, title, scene, extra, kept):
         f"ipsph compare {scene} --out {folder} --threads N --budget S {extra}".strip())
     if os.path.exists(compare_md):
         csv = os.path.join(root, folder, "compare.csv")
-        when = datetime.datetime.fromtimestamp(os.path.getmtime(csv if os.path.exists(csv) else compare_md))
+        when = run_date(root, info, csv if os.path.exists(csv) else compare_md)
         took = f", {int(info[2]) / 60:.1f} min" if len(info) > 2 and info[2].isdigit() else ""
         out.append(f"`{command}` (run {when:%Y-%m-%d}{took}; "
                    f"[compare.csv]({'results/' + case_id}/compare.csv)).\n")
