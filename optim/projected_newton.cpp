@@ -47,8 +47,10 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
   report.line_search_s += seconds_since(start);
   if (!accepted) return energy;
   it.alpha = alpha;
-  last_direction_ = p;
-  last_alpha_ = alpha;
+  if (settings_.reversal_step) {  // a copy of p per iteration only where the rule uses it
+    last_direction_ = p;
+    last_alpha_ = alpha;
+  }
   x.swap(trial);
   return trial_energy;
 }
