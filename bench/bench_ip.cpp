@@ -6,6 +6,8 @@
 // Run: ./build/ipsph_bench --benchmark_filter=Ip
 #include <benchmark/benchmark.h>
 
+#include <limits>
+
 #include "bench/bench_common.hpp"
 #include "energy/incremental_potential.hpp"
 #include "optim/linear_solver.hpp"
@@ -92,16 +94,20 @@ void BM_IpSchurFormation(benchmark::State& state) {
 }
 
 /// The numeric Cholesky of S alone (symbolic analysis reused, as on an unchanged pattern).
+/// Second argument: 1 the default ordering (METIS where it wins), 0 AMD only.
 template <int Dim>
 void BM_IpSchurFactorization(benchmark::State& state) {
   NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
   SchurSystem system;
   form_schur_system(f.hessian, system);
   SparseCholesky cholesky;
+  if (state.range(1) == 0) cholesky.nested_dissection_above = std::numeric_limits<double>::infinity();
   LinearSolveTimings timings;
+  cholesky.factorize(system.S, timings);  // the analysis, outside the timed loop
   for (auto _ : state) benchmark::DoNotOptimize(cholesky.factorize(system.S, timings));
   state.counters["unknowns"] = system.size();
   state.counters["analyses"] = timings.analyses;
+  state.counters["nested_dissection"] = timings.nested_dissection_orderings;
 }
 
 template <int Dim>
@@ -129,7 +135,7 @@ IPSPH_IP_BENCH(3, Arg(1000)->Arg(10000));
 
 #define IPSPH_SCHUR_BENCH(Dim, ...)                                                                   \
   BENCHMARK(BM_IpSchurFormation<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
-  BENCHMARK(BM_IpSchurFactorization<Dim>)->ArgsProduct({{__VA_ARGS__}})->Unit(benchmark::kMillisecond)
+  BENCHMARK(BM_IpSchurFactorization<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond)
 
 IPSPH_SCHUR_BENCH(2, 1000, 10000, 100000);
 IPSPH_SCHUR_BENCH(3, 1000, 10000);

@@ -6,6 +6,7 @@
 
 #include <Eigen/Dense>
 #include <amd.h>
+#include <cholmod.h>
 #include <omp.h>
 #include <algorithm>
 #include <unordered_map>
@@ -73,7 +74,7 @@ class SerialBelow {
 constexpr int serial_threshold = 50000;
 }  // namespace
 
-void SparseCholesky::order(const Eigen::SparseMatrix<double>& A) {
+void SparseCholesky::order_amd(const Eigen::SparseMatrix<double>& A) {
   const int n = static_cast<int>(A.rows());
   std::vector<int> perm(n);
   const int status = amd_order(n, A.outerIndexPtr(), A.innerIndexPtr(), perm.data(), nullptr, nullptr);
@@ -81,6 +82,50 @@ void SparseCholesky::order(const Eigen::SparseMatrix<double>& A) {
     for (int k = 0; k < n; ++k) perm[k] = k;
   inverse_.resize(n);
   for (int k = 0; k < n; ++k) inverse_[perm[k]] = k;
+}
+
+bool SparseCholesky::order_metis(const Eigen::SparseMatrix<double>& A) {
+  const int n = static_cast<int>(A.rows());
+  // A is stored whole; METIS orders the graph of its upper triangle (stype 1), diagonal ignored.
+  cholmod_sparse view = Eigen::viewAsCholmod(A);
+  view.stype = 1;
+  std::vector<int> perm(n);
+  if (!cholmod_metis(&view, nullptr, 0, /*postorder=*/1, perm.data(), &llt_.cholmod())) return false;
+  inverse_.resize(n);
+  for (int k = 0; k < n; ++k) inverse_[perm[k]] = k;
+  return true;
+}
+
+void SparseCholesky::order_and_analyse(const Eigen::SparseMatrix<double>& A,
+                                       LinearSolveTimings& timings) {
+  const int n = static_cast<int>(A.rows());
+  order_amd(A);
+  permute_pattern(A);
+  double lnz = analyse();
+  const double fl = llt_.cholmod().fl;
+  // CHOLMOD's own rule for trying METIS after AMD (cholmod_core.h, Common->nmethods = 0) is
+  // fl / lnz >= 500 and lnz / nnz(A) >= 5; the bound here is 1000 (measured on the 3D scaling
+  // state, docs/performance.md "The ordering of large factors": at 2 700 rows, fl / lnz = 515,
+  // METIS's factor was no cheaper and its ordering cost 3-4 AMD analyses; at 9 900 rows,
+  // fl / lnz = 1 400, the run was 1.2x faster).
+  const double lower_nonzeros = 0.5 * static_cast<double>(A.nonZeros() + n);
+  if (fl >= nested_dissection_above * lnz && lnz >= 5 * lower_nonzeros) {
+    const std::vector<int> amd = inverse_;
+    if (order_metis(A)) {
+      permute_pattern(A);
+      const double metis_lnz = analyse();
+      if (llt_.cholmod().fl < fl) {
+        lnz = metis_lnz;
+        ++timings.nested_dissection_orderings;
+      } else {
+        inverse_ = amd;
+        permute_pattern(A);
+        lnz = analyse();
+      }
+    }
+  }
+  ++timings.orderings;
+  ordered_lnz_ = lnz, ordered_n_ = n;
 }
 
 void SparseCholesky::permute_pattern(const Eigen::SparseMatrix<double>& A) {
@@ -207,20 +252,15 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
     const bool other_rows = static_cast<int>(inverse_.size()) != n || (tags && *tags != tags_);
     const bool carried = other_rows && tags && carry_order(A, *tags);
     const bool fresh = other_rows && !carried;
-    if (fresh) order(A);
-    timings.orderings += fresh;
     timings.carried_orderings += carried;
-    permute_pattern(A);
-    double lnz = analyse();
-    if (!fresh && lnz > reorder_growth * ordered_lnz_ * n / std::max(1, ordered_n_)) {
-      order(A);
-      ++timings.orderings;
+    if (fresh) {
+      order_and_analyse(A, timings);
+    } else {
       permute_pattern(A);
-      lnz = analyse();
-      ordered_lnz_ = lnz;
-      ordered_n_ = n;
+      const double lnz = analyse();
+      // Per row of A: the size is allowed to change with the active set.
+      if (lnz > reorder_growth * ordered_lnz_ * n / std::max(1, ordered_n_)) order_and_analyse(A, timings);
     }
-    if (fresh) ordered_lnz_ = lnz, ordered_n_ = n;
     if (tags) tags_ = *tags;
     timings.analysis_s += seconds_since(start);
     outer_.assign(A.outerIndexPtr(), A.outerIndexPtr() + n + 1);

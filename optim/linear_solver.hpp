@@ -24,7 +24,8 @@ struct LinearSolveTimings {
   double factorization_s = 0;  // forming the matrix (H or S) and factorizing it
   double solve_s = 0;          // right-hand sides, triangular solves, back-substitution
   int analyses = 0;            // symbolic analyses (pattern changes)
-  int orderings = 0;           // of those: with a fresh AMD ordering
+  int orderings = 0;           // of those: with a fresh ordering
+  int nested_dissection_orderings = 0;  // ... of which METIS's won over AMD's
   int carried_orderings = 0;   // ... with the previous ordering carried over a change of size
   double analysis_s = 0;       // of factorization_s: time in symbolic analyses
   int factorizations = 0;
@@ -42,6 +43,7 @@ struct LinearSolveTimings {
     solve_s += o.solve_s;
     analyses += o.analyses;
     orderings += o.orderings;
+    nested_dissection_orderings += o.nested_dissection_orderings;
     carried_orderings += o.carried_orderings;
     analysis_s += o.analysis_s;
     factorizations += o.factorizations;
@@ -76,22 +78,28 @@ struct CholeskyOrdering {
 /// (BLAS-3) where CHOLMOD predicts it pays, simplicial for small sparse factors, which measured
 /// 30 % faster on 10^3-particle Schur systems.
 ///
-/// The fill-reducing ordering (AMD) is kept across pattern changes: the Newton matrices of
+/// A fresh fill-reducing ordering is AMD's, or METIS's nested dissection where CHOLMOD's own
+/// rule, with a higher bound measured here, says it may pay (AMD's factor has fl / nnz(L) >=
+/// nested_dissection_above and nnz(L) / nnz(A) >= 5: 3D Schur systems of 10^4 rows and more)
+/// and its factor takes fewer flops. The ordering is kept across
+/// pattern changes: the Newton matrices of
 /// consecutive iterations and steps differ by a few neighbour pairs and rows, so the old
 /// ordering stays good, and a symbolic analysis in that ordering (CHOLMOD's natural ordering on
 /// P A P^T) costs a fraction of one that orders afresh. Where the rows change (another size, or
 /// other tags) it is carried by the rows' tags; it is recomputed where there are no tags to
 /// carry it by, or where the factor it gives has grown by more than `reorder_growth` over the
-/// factor right after ordering (docs/performance.md, "Direct path" and "A pattern kept within a
-/// step").
+/// factor right after ordering (docs/performance.md, "Direct path", "A pattern kept within a
+/// step" and "The ordering of large factors").
 class SparseCholesky {
  public:
   static constexpr double reorder_growth = 1.25;
+  /// METIS is tried where AMD's factor has fl / nnz(L) at least this (and nnz(L) / nnz(A) >= 5).
+  double nested_dissection_above = 1000;
 
   /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD. `tags`
   /// (optional, one per row, unique) name A's rows across calls: when A's rows change (its size
   /// or its tags), the rows kept keep their place in the previous ordering and each new row goes
-  /// right after its last-ordered kept neighbour, instead of a fresh AMD ordering (which still
+  /// right after its last-ordered kept neighbour, instead of a fresh ordering (which still
   /// follows if the factor has grown by reorder_growth per row since the last one).
   bool factorize(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings,
                  const std::vector<int>* tags = nullptr);
@@ -122,7 +130,11 @@ class SparseCholesky {
  private:
   template <class Dense>
   Dense solve_in_order(const Dense& b) const;  // solve() for vectors and matrices
-  void order(const Eigen::SparseMatrix<double>& A);
+  /// A fresh ordering of A (AMD's, or METIS's where it wins), permuted_ and its analysis;
+  /// counts the ordering in `timings`.
+  void order_and_analyse(const Eigen::SparseMatrix<double>& A, LinearSolveTimings& timings);
+  void order_amd(const Eigen::SparseMatrix<double>& A);
+  bool order_metis(const Eigen::SparseMatrix<double>& A);  // false: METIS failed, inverse_ kept
   /// The previous ordering extended to A's rows by their tags (see factorize); false when
   /// there is none to carry.
   bool carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags);

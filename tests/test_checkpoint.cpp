@@ -46,7 +46,8 @@ void expect_same_run(const fs::path& a, const fs::path& b) {
   const nlohmann::json sb = nlohmann::json::parse(read_text(b / "summary.json"));
   for (const char* key : {"status", "steps", "simulated_time", "max_density_error",
                           "mean_density_error", "penetrations", "metrics", "newton_iterations_total",
-                          "symbolic_analyses", "fresh_orderings", "carried_orderings", "activations"})
+                          "symbolic_analyses", "fresh_orderings", "carried_orderings",
+                          "nested_dissection_orderings", "activations"})
     EXPECT_EQ(sa.value(key, nlohmann::json()), sb.value(key, nlohmann::json())) << key;
 }
 

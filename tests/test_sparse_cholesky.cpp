@@ -3,7 +3,9 @@
 // their last-ordered kept neighbour, without a fresh AMD ordering; the factorization stays
 // exact, whatever order the rows come in. Rows of the same count but other tags are carried
 // too (across time steps the rows change, not always their count), and an ordering restored
-// into a fresh solver (a resumed run) factorizes bit for bit as the solver it came from.
+// into a fresh solver (a resumed run) factorizes bit for bit as the solver it came from. A
+// fresh ordering of a large 3D factor is METIS's nested dissection, where it takes fewer flops
+// than AMD's; a small 2D one stays AMD's.
 
 #include <gtest/gtest.h>
 
@@ -162,6 +164,72 @@ TEST(SparseCholesky, WithoutTagsAChangeOfSizeOrdersAfresh) {
   expect_solves(cholesky, A2);
   EXPECT_EQ(timings.orderings, 2);
   EXPECT_EQ(timings.carried_orderings, 0);
+}
+
+/// An SPD matrix on the points of a side^3 lattice: -1 between points closer than `radius`
+/// lattice spacings, 1 + (neighbour count) on the diagonal. Like a 3D Schur system, wide
+/// couplings in three dimensions make a factor whose columns are long (fl / nnz(L) large).
+Eigen::SparseMatrix<double> lattice_matrix(int side, double radius) {
+  const int n = side * side * side;
+  const int reach = static_cast<int>(radius);
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int a = 0; a < n; ++a) {
+    const int x = a % side, y = (a / side) % side, z = a / (side * side);
+    double degree = 1;
+    for (int dz = -reach; dz <= reach; ++dz)
+      for (int dy = -reach; dy <= reach; ++dy)
+        for (int dx = -reach; dx <= reach; ++dx) {
+          const int u = x + dx, v = y + dy, w = z + dz;
+          if ((dx == 0 && dy == 0 && dz == 0) || u < 0 || v < 0 || w < 0 || u >= side ||
+              v >= side || w >= side || dx * dx + dy * dy + dz * dz >= radius * radius)
+            continue;
+          entries.emplace_back(a, u + side * (v + side * w), -1.0);
+          degree += 1;
+        }
+    entries.emplace_back(a, a, degree);
+  }
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+TEST(SparseCholesky, ALarge3DFactorIsOrderedByNestedDissection) {
+  // AMD's factor of this lattice has fl / nnz(L) = 515: the default bound (1000, measured on
+  // the 3D scaling state) keeps AMD, CHOLMOD's own (500) tries METIS, whose factor is cheaper.
+  const Eigen::SparseMatrix<double> A = lattice_matrix(14, 2.5);
+  SparseCholesky by_default;
+  LinearSolveTimings default_timings;
+  ASSERT_TRUE(by_default.factorize(A, default_timings));
+  EXPECT_EQ(default_timings.nested_dissection_orderings, 0);
+
+  SparseCholesky cholesky;
+  cholesky.nested_dissection_above = 500;
+  LinearSolveTimings timings;
+  ASSERT_TRUE(cholesky.factorize(A, timings));
+  expect_solves(cholesky, A);
+  EXPECT_EQ(timings.orderings, 1);
+  EXPECT_EQ(timings.nested_dissection_orderings, 1) << "METIS's factor takes fewer flops here";
+  EXPECT_NE(cholesky.ordering().inverse, by_default.ordering().inverse);
+
+  // METIS is seeded: a second solver orders and solves the same, bit for bit.
+  SparseCholesky again;
+  again.nested_dissection_above = 500;
+  LinearSolveTimings again_timings;
+  ASSERT_TRUE(again.factorize(A, again_timings));
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), 1.0, 2.0);
+  EXPECT_EQ(again.ordering().inverse, cholesky.ordering().inverse);
+  EXPECT_EQ(again.solve(b), cholesky.solve(b));
+}
+
+TEST(SparseCholesky, ASmall2DFactorKeepsAmd) {
+  const Cloud cloud = make_cloud();
+  const Eigen::SparseMatrix<double> A = cloud_matrix(cloud.points, cloud.second, 0.08);
+  SparseCholesky cholesky;
+  LinearSolveTimings timings;
+  ASSERT_TRUE(cholesky.factorize(A, timings));
+  expect_solves(cholesky, A);
+  EXPECT_EQ(timings.orderings, 1);
+  EXPECT_EQ(timings.nested_dissection_orderings, 0);
 }
 
 }  // namespace

@@ -28,7 +28,7 @@ struct IpStats {
   // whose switched-on step did not descend (NewtonSettings::predict_activations).
   long activated_directions = 0, activated_rows = 0, activation_fallbacks = 0;
   int cap_hits = 0;
-  int analyses = 0, orderings = 0, carried_orderings = 0;
+  int analyses = 0, orderings = 0, carried_orderings = 0, nested_dissection_orderings = 0;
   long presolve_iterations = 0;  // hybrid bulk model: Newton iterations on the linearized model
   int presolve_fallbacks = 0;    // ... steps whose linearized solution the nonlinear E rejected
   long viscosity_iterations = 0;
@@ -75,6 +75,7 @@ struct IpStats {
     analyses += report.linear.analyses;
     orderings += report.linear.orderings;
     carried_orderings += report.linear.carried_orderings;
+    nested_dissection_orderings += report.linear.nested_dissection_orderings;
     analysis_s += report.linear.analysis_s;
     cg_iterations += report.linear.cg_iterations;
     cg_unconverged += report.linear.cg_unconverged;
@@ -101,7 +102,7 @@ struct IpStats {
         {"activations", {activated_directions, activated_rows, activation_fallbacks}},
         {"cap_hits", cap_hits},
         {"analyses", analyses},
-        {"orderings", {orderings, carried_orderings}},
+        {"orderings", {orderings, carried_orderings, nested_dissection_orderings}},
         {"presolve", {presolve_iterations, presolve_fallbacks}},
         {"viscosity_iterations", viscosity_iterations},
         {"cg_iterations", cg_iterations},
@@ -128,8 +129,10 @@ struct IpStats {
     activated_directions = a.at(0), activated_rows = a.at(1), activation_fallbacks = a.at(2);
     cap_hits = j.at("cap_hits");
     analyses = j.at("analyses");
-    const std::vector<int> o = j.value("orderings", std::vector<int>{0, 0});  // absent in older checkpoints
+    // Absent in older checkpoints, and without its third count before METIS orderings.
+    const std::vector<int> o = j.value("orderings", std::vector<int>{0, 0});
     orderings = o.at(0), carried_orderings = o.at(1);
+    nested_dissection_orderings = o.size() > 2 ? o.at(2) : 0;
     const std::vector<long> presolve = j.value("presolve", std::vector<long>{0, 0});
     presolve_iterations = presolve.at(0), presolve_fallbacks = static_cast<int>(presolve.at(1));
     viscosity_iterations = j.at("viscosity_iterations");
@@ -167,6 +170,7 @@ struct IpStats {
     summary["symbolic_analyses"] = analyses;
     summary["fresh_orderings"] = orderings;
     summary["carried_orderings"] = carried_orderings;
+    summary["nested_dissection_orderings"] = nested_dissection_orderings;
     summary["presolve_iterations"] = presolve_iterations;
     summary["presolve_fallbacks"] = presolve_fallbacks;
     auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
