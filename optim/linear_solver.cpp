@@ -90,6 +90,9 @@ bool SparseCholesky::order_metis(const Eigen::SparseMatrix<double>& A) {
   cholmod_sparse view = Eigen::viewAsCholmod(A);
   view.stype = 1;
   std::vector<int> perm(n);
+  // METIS aborts the process when it runs out of memory; CHOLMOD tries the allocation first
+  // with this headroom and falls back to the identity ordering (which then loses to AMD's).
+  llt_.cholmod().metis_memory = 2.0;
   if (!cholmod_metis(&view, nullptr, 0, /*postorder=*/1, perm.data(), &llt_.cholmod())) return false;
   inverse_.resize(n);
   for (int k = 0; k < n; ++k) inverse_[perm[k]] = k;
@@ -103,11 +106,8 @@ void SparseCholesky::order_and_analyse(const Eigen::SparseMatrix<double>& A,
   permute_pattern(A);
   double lnz = analyse();
   const double fl = llt_.cholmod().fl;
-  // CHOLMOD's own rule for trying METIS after AMD (cholmod_core.h, Common->nmethods = 0) is
-  // fl / lnz >= 500 and lnz / nnz(A) >= 5; the bound here is 1000 (measured on the 3D scaling
-  // state, docs/performance.md "The ordering of large factors": at 2 700 rows, fl / lnz = 515,
-  // METIS's factor was no cheaper and its ordering cost 3-4 AMD analyses; at 9 900 rows,
-  // fl / lnz = 1 400, the run was 1.2x faster).
+  // When to try METIS: CHOLMOD's own test (cholmod_core.h, Common->nmethods = 0) with the bound
+  // measured here (docs/performance.md, "The ordering of large factors").
   const double lower_nonzeros = 0.5 * static_cast<double>(A.nonZeros() + n);
   if (fl >= nested_dissection_above * lnz && lnz >= 5 * lower_nonzeros) {
     const std::vector<int> amd = inverse_;

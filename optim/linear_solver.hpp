@@ -78,10 +78,10 @@ struct CholeskyOrdering {
 /// (BLAS-3) where CHOLMOD predicts it pays, simplicial for small sparse factors, which measured
 /// 30 % faster on 10^3-particle Schur systems.
 ///
-/// A fresh fill-reducing ordering is AMD's, or METIS's nested dissection where CHOLMOD's own
-/// rule, with a higher bound measured here, says it may pay (AMD's factor has fl / nnz(L) >=
-/// nested_dissection_above and nnz(L) / nnz(A) >= 5: 3D Schur systems of 10^4 rows and more)
-/// and its factor takes fewer flops. The ordering is kept across
+/// A fresh fill-reducing ordering is AMD's, or METIS's nested dissection where AMD's factor is
+/// long-columned (CHOLMOD's test for trying METIS, with a higher bound measured here: fl /
+/// nnz(L) >= nested_dissection_above and nnz(L) >= 5 nnz(lower triangle of A); 3D Schur systems
+/// of 10^4 rows) and METIS's factor takes fewer flops. The ordering is kept across
 /// pattern changes: the Newton matrices of
 /// consecutive iterations and steps differ by a few neighbour pairs and rows, so the old
 /// ordering stays good, and a symbolic analysis in that ordering (CHOLMOD's natural ordering on
@@ -93,7 +93,7 @@ struct CholeskyOrdering {
 class SparseCholesky {
  public:
   static constexpr double reorder_growth = 1.25;
-  /// METIS is tried where AMD's factor has fl / nnz(L) at least this (and nnz(L) / nnz(A) >= 5).
+  /// METIS is tried where AMD's factor has fl / nnz(L) at least this (see above).
   double nested_dissection_above = 1000;
 
   /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD. `tags`

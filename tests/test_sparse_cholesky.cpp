@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Sparse>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -166,24 +167,24 @@ TEST(SparseCholesky, WithoutTagsAChangeOfSizeOrdersAfresh) {
   EXPECT_EQ(timings.carried_orderings, 0);
 }
 
-/// An SPD matrix on the points of a side^3 lattice: -1 between points closer than `radius`
-/// lattice spacings, 1 + (neighbour count) on the diagonal. Like a 3D Schur system, wide
-/// couplings in three dimensions make a factor whose columns are long (fl / nnz(L) large).
-Eigen::SparseMatrix<double> lattice_matrix(int side, double radius) {
-  const int n = side * side * side;
+/// An SPD matrix on the points of an nx by ny by nz lattice: -1 between points closer than
+/// `radius` lattice spacings, 1 + (neighbour count) on the diagonal. Like a 3D Schur system,
+/// wide couplings in three dimensions make a factor whose columns are long (fl / nnz(L) large).
+Eigen::SparseMatrix<double> lattice_matrix(int nx, int ny, int nz, double radius) {
+  const int n = nx * ny * nz;
   const int reach = static_cast<int>(radius);
   std::vector<Eigen::Triplet<double>> entries;
   for (int a = 0; a < n; ++a) {
-    const int x = a % side, y = (a / side) % side, z = a / (side * side);
+    const int x = a % nx, y = (a / nx) % ny, z = a / (nx * ny);
     double degree = 1;
     for (int dz = -reach; dz <= reach; ++dz)
       for (int dy = -reach; dy <= reach; ++dy)
         for (int dx = -reach; dx <= reach; ++dx) {
           const int u = x + dx, v = y + dy, w = z + dz;
-          if ((dx == 0 && dy == 0 && dz == 0) || u < 0 || v < 0 || w < 0 || u >= side ||
-              v >= side || w >= side || dx * dx + dy * dy + dz * dz >= radius * radius)
+          if ((dx == 0 && dy == 0 && dz == 0) || u < 0 || v < 0 || w < 0 || u >= nx ||
+              v >= ny || w >= nz || dx * dx + dy * dy + dz * dz >= radius * radius)
             continue;
-          entries.emplace_back(a, u + side * (v + side * w), -1.0);
+          entries.emplace_back(a, u + nx * (v + ny * w), -1.0);
           degree += 1;
         }
     entries.emplace_back(a, a, degree);
@@ -193,10 +194,10 @@ Eigen::SparseMatrix<double> lattice_matrix(int side, double radius) {
   return A;
 }
 
-TEST(SparseCholesky, ALarge3DFactorIsOrderedByNestedDissection) {
+TEST(SparseCholesky, ALongColumnedFactorIsOrderedByNestedDissectionAboveTheBound) {
   // AMD's factor of this lattice has fl / nnz(L) = 515: the default bound (1000, measured on
   // the 3D scaling state) keeps AMD, CHOLMOD's own (500) tries METIS, whose factor is cheaper.
-  const Eigen::SparseMatrix<double> A = lattice_matrix(14, 2.5);
+  const Eigen::SparseMatrix<double> A = lattice_matrix(14, 14, 14, 2.5);
   SparseCholesky by_default;
   LinearSolveTimings default_timings;
   ASSERT_TRUE(by_default.factorize(A, default_timings));
@@ -219,6 +220,26 @@ TEST(SparseCholesky, ALarge3DFactorIsOrderedByNestedDissection) {
   const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), 1.0, 2.0);
   EXPECT_EQ(again.ordering().inverse, cholesky.ordering().inverse);
   EXPECT_EQ(again.solve(b), cholesky.solve(b));
+}
+
+TEST(SparseCholesky, AnOrderingMetisLosesStaysAmds) {
+  // A flat lattice (fl / nnz(L) = 181, nnz(L) = 5.1 nnz of the lower triangle): with the bound
+  // at 0 METIS is tried, and its factor takes more flops than AMD's (67 against 61 Mflop), so
+  // AMD's ordering, analysis and factor stay.
+  const Eigen::SparseMatrix<double> A = lattice_matrix(24, 24, 4, 2.5);
+  SparseCholesky amd;
+  amd.nested_dissection_above = std::numeric_limits<double>::infinity();
+  SparseCholesky tried;
+  tried.nested_dissection_above = 0;
+  LinearSolveTimings amd_timings, tried_timings;
+  ASSERT_TRUE(amd.factorize(A, amd_timings));
+  ASSERT_TRUE(tried.factorize(A, tried_timings));
+  expect_solves(tried, A);
+  EXPECT_EQ(tried_timings.orderings, 1);
+  EXPECT_EQ(tried_timings.nested_dissection_orderings, 0);
+  EXPECT_EQ(tried.ordering().inverse, amd.ordering().inverse);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), 1.0, 2.0);
+  EXPECT_EQ(tried.solve(b), amd.solve(b));
 }
 
 TEST(SparseCholesky, ASmall2DFactorKeepsAmd) {
