@@ -1,5 +1,6 @@
 #include "optim/projected_newton.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -23,10 +24,13 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
     it.curvature_jump = jump > 0 && jump < settings_.curvature_jump_below * alpha;
     if (it.curvature_jump) alpha = jump;
   }
-  if (settings_.reversal_step && !it.stop_accepted && !it.curvature_jump) {
-    const double secant = reversal_length(p);
-    it.reversal_step = secant > 0 && secant < alpha;
-    if (it.reversal_step) alpha = secant;
+  if ((settings_.reversal_step || settings_.extrapolation_step) && !it.stop_accepted &&
+      !it.curvature_jump) {
+    const Secant secant = secant_step(p);
+    it.reversal_step = secant.reversal && secant.length < alpha;
+    it.extrapolation_step = !secant.reversal && secant.length > alpha && alpha < it.feasible_alpha;
+    if (it.reversal_step) alpha = secant.length;
+    if (it.extrapolation_step) alpha = std::min(secant.length, it.feasible_alpha);
   }
   Eigen::VectorXd trial;
   double trial_energy = energy;
@@ -43,11 +47,12 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
   }
   if (it.curvature_jump) ++report.curvature_jumps;
   if (it.reversal_step) ++report.reversal_steps;
+  if (it.extrapolation_step) ++report.extrapolation_steps;
   report.backtracks += it.backtracks;
   report.line_search_s += seconds_since(start);
   if (!accepted) return energy;
   it.alpha = alpha;
-  if (settings_.reversal_step) {  // a copy of p per iteration only where the rule uses it
+  if (settings_.reversal_step || settings_.extrapolation_step) {  // a copy only where used
     last_direction_ = p;
     last_alpha_ = alpha;
   }
@@ -55,13 +60,19 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
   return trial_energy;
 }
 
-double ProjectedNewton::reversal_length(const Eigen::VectorXd& p) const {
+ProjectedNewton::Secant ProjectedNewton::secant_step(const Eigen::VectorXd& p) const {
   // In one dimension the last step alpha_0 p_0 leaves p = q p_0 with q = 1 - alpha_0 K / k (model
-  // curvature k, E's K), so E's minimizer along p is at t = k / K = alpha_0 / (1 - q).
-  if (last_direction_.size() != p.size()) return 0.0;
-  const double pp = last_direction_.squaredNorm(), q = p.dot(last_direction_);
-  if (!(pp > 0) || !(q < -settings_.reversal_cosine * std::sqrt(pp) * p.norm())) return 0.0;
-  return last_alpha_ / (1.0 - q / pp);
+  // curvature k, E's K), so E's minimizer along p is at t = k / K = alpha_0 / (1 - q): shorter
+  // than alpha_0 after an overshoot (q < 0), longer after a step the model held short (0 < q < 1).
+  if (last_direction_.size() != p.size()) return {};
+  const double pp = last_direction_.squaredNorm(), pq = p.dot(last_direction_);
+  if (!(pp > 0)) return {};
+  const double q = pq / pp, cosine = pq / (std::sqrt(pp) * p.norm());
+  if (settings_.reversal_step && cosine < -settings_.reversal_cosine)
+    return {last_alpha_ / (1.0 - q), true};
+  if (settings_.extrapolation_step && cosine > settings_.extrapolation_cosine && q < 1)
+    return {std::min(last_alpha_ / (1.0 - q), settings_.max_extrapolation * last_alpha_), false};
+  return {};
 }
 
 double ProjectedNewton::parabola_minimizer(Problem& problem, const Eigen::VectorXd& x,

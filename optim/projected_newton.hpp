@@ -27,6 +27,7 @@ struct NewtonIteration {
   int backtracks = 0;
   bool curvature_jump = false;    // the line search jumped to the probed parabola's minimizer
   bool reversal_step = false;     // ... started at the secant step of a reversal (reversal_step)
+  bool extrapolation_step = false;  // ... started beyond it, at the secant step of a repeat
   bool small = false;             // |p|_inf < step_tolerance
   bool stop_accepted = false;     // ... and the problem accepted the stop
 };
@@ -58,6 +59,16 @@ struct NewtonSettings {
   /// compression-only energy (docs/solver.md, "The reversal step").
   bool reversal_step = false;
   double reversal_cosine = 0.7;
+  /// The same secant step where p repeats the last accepted direction, shorter by a steady
+  /// ratio: cos(p, p0) > extrapolation_cosine and 0 < q < 1. Then the model has 1 / (1 - q)
+  /// times E's curvature along p and Newton converges linearly with ratio q at full steps; the
+  /// line search starts at alpha0 / (1 - q) (beyond 1), at most max_extrapolation * alpha0 and
+  /// within the feasible-step bound, and halves from there if E does not fall. Same exceptions
+  /// as the reversal step. It ends the linear convergence of 3D columns at real stiffness, where
+  /// directions repeat with q = 0.73-0.75 (docs/solver.md, "The extrapolation step").
+  bool extrapolation_step = false;
+  double extrapolation_cosine = 0.8;
+  double max_extrapolation = 8;
   /// After each Newton solve, switch on the bulk rows the step carries past their bound and
   /// solve the model again on the same factorization (optim/row_activation.hpp).
   bool predict_activations = false;
@@ -71,6 +82,7 @@ struct NewtonReport {
   int backtracks = 0;              // rejected trials in all line searches
   int curvature_jumps = 0;         // line searches that jumped to t* (curvature_step)
   int reversal_steps = 0;          // line searches started at a reversal's secant step
+  int extrapolation_steps = 0;     // ... at a repeat's secant step, beyond the full step
   int line_search_failures = 0;    // line searches that found no decrease
   bool converged = false;
   bool hit_cap = false;
@@ -128,9 +140,14 @@ class ProjectedNewton {
   double parabola_minimizer(Problem& problem, const Eigen::VectorXd& x, const Eigen::VectorXd& p,
                             double energy, double tau) const;
 
-  /// The reversal's secant step length for p (reversal_step), or 0 where p is no reversal of
-  /// the last accepted step.
-  double reversal_length(const Eigen::VectorXd& p) const;
+  /// E's minimizer along p in the one-dimensional model of the last accepted step alpha0 p0,
+  /// alpha0 / (1 - q), where p reverses p0 (reversal_step) or repeats it shorter
+  /// (extrapolation_step, capped at max_extrapolation alpha0); length 0 where neither applies.
+  struct Secant {
+    double length = 0;
+    bool reversal = false;
+  };
+  Secant secant_step(const Eigen::VectorXd& p) const;
 
   NewtonSettings settings_;
   std::unique_ptr<NewtonStepSolver> linear_;

@@ -144,6 +144,9 @@ struct IpSettings {
   // A direction that points back along the last accepted step starts its line search at the
   // secant estimate of the minimizer along it (NewtonSettings::reversal_step).
   bool reversal_step = true;
+  // A direction that repeats the last accepted step, shorter by a steady ratio, starts its line
+  // search at the same secant estimate, beyond the full step (NewtonSettings::extrapolation_step).
+  bool extrapolation_step = true;
   double velocity_tolerance = 0.01;  // fraction of max(h|g|, characteristic speed)
   double density_tolerance = 1e-3;   // eps_rho: the step changes no density by more than this
   int max_iterations = 100;

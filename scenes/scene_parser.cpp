@@ -223,7 +223,7 @@ class SceneParser {
         {"dt", "hessian", "linear", "compression_only", "active_margin", "model_row_weight", "monotone_row_weight", "velocity_tolerance",
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
-         "neighbor_skin", "search_skin", "pattern_skin", "pattern_margin", "predict_activations", "activation_threshold", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "reversal_step", "bulk_model",
+         "neighbor_skin", "search_skin", "pattern_skin", "pattern_margin", "predict_activations", "activation_threshold", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "reversal_step", "extrapolation_step", "bulk_model",
          "pcg_tolerance"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
@@ -240,6 +240,7 @@ class SceneParser {
     read_curvature_step(reader, settings.curvature_step);
     reader.number("curvature_step_above", settings.curvature_step_above, Bound::non_negative);
     reader.boolean("reversal_step", settings.reversal_step);
+    reader.boolean("extrapolation_step", settings.extrapolation_step);
     reader.number("active_margin", settings.active_margin, Bound::non_negative);
     reader.number("model_row_weight", settings.model_row_weight, Bound::non_negative);
     reader.number("monotone_row_weight", settings.monotone_row_weight, Bound::non_negative);

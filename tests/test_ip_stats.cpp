@@ -15,10 +15,11 @@ IpStats busy_stats() {
   IpStats stats;
   NewtonReport a;
   a.iterations = 7, a.backtracks = 5, a.curvature_jumps = 3, a.reversal_steps = 2;
+  a.extrapolation_steps = 4;
   a.line_search_failures = 1, a.activated_directions = 4, a.activated_rows = 9;
   a.activation_fallbacks = 1, a.hit_cap = true;
   NewtonReport b = a;
-  b.iterations = 3, b.reversal_steps = 5, b.hit_cap = false;
+  b.iterations = 3, b.reversal_steps = 5, b.extrapolation_steps = 7, b.hit_cap = false;
   stats.add(a);
   stats.add(b);
   return stats;
@@ -30,6 +31,7 @@ TEST(IpStats, ACheckpointRestoresEveryCounter) {
   after.from_json(before.to_json());
   EXPECT_EQ(after.to_json(), before.to_json());
   EXPECT_EQ(after.reversal_steps, 7);
+  EXPECT_EQ(after.extrapolation_steps, 11);
   EXPECT_EQ(after.curvature_jumps, 6);
   EXPECT_EQ(after.backtracks, 10);
 }
@@ -38,6 +40,7 @@ TEST(IpStats, TheSummaryCountsTheLineSearchsStarts) {
   nlohmann::json summary;
   busy_stats().write(summary);
   EXPECT_EQ(summary.at("line_search_reversal_steps").get<long>(), 7);
+  EXPECT_EQ(summary.at("line_search_extrapolation_steps").get<long>(), 11);
   EXPECT_EQ(summary.at("line_search_curvature_jumps").get<long>(), 6);
   EXPECT_EQ(summary.at("line_search_backtracks").get<long>(), 10);
   EXPECT_EQ(summary.at("newton_iterations_total").get<long>(), 10);

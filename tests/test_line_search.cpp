@@ -55,9 +55,10 @@ class UnderModelledQuadratic : public Problem {
 /// Newton from x; `first` receives the first iteration's record, `all` every one.
 NewtonReport minimize(bool curvature_step, Eigen::VectorXd& x, UnderModelledQuadratic& problem,
                       NewtonIteration* first = nullptr, bool reversal_step = false,
-                      std::vector<NewtonIteration>* all = nullptr) {
+                      std::vector<NewtonIteration>* all = nullptr, bool extrapolation_step = false) {
   NewtonSettings settings;
   settings.reversal_step = reversal_step;
+  settings.extrapolation_step = extrapolation_step;
   // On |p|, which is 40 times the distance to the minimizer here: well above round-off of E.
   settings.step_tolerance = 1e-6;
   settings.max_iterations = 60;
@@ -232,6 +233,80 @@ TEST(LineSearch, ReversalStepTakesTheDirectionWhoseStopIsAcceptedWhole) {
   EXPECT_TRUE(its.back().stop_accepted);
   EXPECT_FALSE(its.back().reversal_step);
   EXPECT_DOUBLE_EQ(its.back().alpha, 1.0);
+}
+
+/// Newton with the extrapolation step alone (no reversal, no curvature step), every iteration.
+NewtonReport extrapolating(Eigen::VectorXd& x, UnderModelledQuadratic& problem,
+                           std::vector<NewtonIteration>& its) {
+  return minimize(false, x, problem, nullptr, false, &its, true);
+}
+
+TEST(LineSearch, ExtrapolationStepEndsTheLinearConvergenceOfAModelWithTooMuchCurvature) {
+  // Twice E's curvature: each full step covers half the distance and the next direction is
+  // q = 1/2 of the last (the 3D columns at real stiffness repeat theirs with q = 0.73-0.75,
+  // docs/solver.md). The secant step alpha0 / (1 - q) = 2 lands on the minimizer.
+  UnderModelledQuadratic problem(Eigen::VectorXd::LinSpaced(4, 1.0, 2.0), Eigen::VectorXd::Ones(4), 0.5);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(4);
+  std::vector<NewtonIteration> its;
+  const NewtonReport with = extrapolating(x, problem, its);
+  EXPECT_TRUE(with.converged);
+  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-9);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_LE(with.iterations, 3);  // the full step, the secant step onto the minimizer, the stop
+  EXPECT_FALSE(its[0].extrapolation_step);
+  EXPECT_DOUBLE_EQ(its[0].alpha, 1.0);
+  EXPECT_TRUE(its[1].extrapolation_step);
+  EXPECT_NEAR(its[1].alpha, 2.0, 1e-12);
+  EXPECT_EQ(with.extrapolation_steps, 1);
+  EXPECT_EQ(with.reversal_steps, 0);
+  for (const NewtonIteration& it : its) EXPECT_LE(it.energy_after, it.energy_before);
+
+  Eigen::VectorXd y = Eigen::VectorXd::Zero(4);
+  const NewtonReport without = minimize(false, y, problem);
+  EXPECT_TRUE(without.converged);
+  // Halving the error per iteration, from about 1 to a step of 1e-6: about 20 iterations.
+  EXPECT_GE(without.iterations, 15);
+  EXPECT_EQ(without.extrapolation_steps, 0);
+}
+
+TEST(LineSearch, ExtrapolationStepIsCappedAndStaysFeasible) {
+  // Twenty times E's curvature: q = 0.95 and the secant step would be 20. It is capped at
+  // max_extrapolation (8) times the last step, and by the feasible-step bound where that is
+  // shorter. Each is a decrease of E, and the stop is still judged on a fresh direction.
+  UnderModelledQuadratic problem(Eigen::VectorXd::Constant(3, 1.0), Eigen::VectorXd::Ones(3), 0.05);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(3);
+  std::vector<NewtonIteration> its;
+  const NewtonReport capped = extrapolating(x, problem, its);
+  EXPECT_TRUE(capped.converged);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_TRUE(its[1].extrapolation_step);
+  EXPECT_NEAR(its[1].alpha, NewtonSettings{}.max_extrapolation, 1e-12);
+  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-5);
+
+  problem.set_step_bound(3.0 / NewtonSettings{}.feasible_fraction);  // alpha <= 3
+  Eigen::VectorXd y = Eigen::VectorXd::Zero(3);
+  its.clear();
+  extrapolating(y, problem, its);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_TRUE(its[1].extrapolation_step);
+  EXPECT_NEAR(its[1].alpha, 3.0, 1e-12);
+  for (const NewtonIteration& it : its) EXPECT_LE(it.alpha, 3.0 + 1e-12);
+}
+
+TEST(LineSearch, ExtrapolationStepNeedsTheDirectionToRepeat) {
+  // One coordinate undershot (model twice E's curvature), one overshot (1/1.9 of it): from
+  // x = 0 to the minimizer (4, 0.5) the first direction is (2, 0.95) and the second
+  // (1, -0.855), at cos = 0.41 to the first, below the rule's 0.8, though p.p0 > 0 (q = 0.24,
+  // a secant step of 1.32). The full step is kept.
+  Eigen::VectorXd shortfall(2);
+  shortfall << 0.5, 1.9;
+  UnderModelledQuadratic problem(Eigen::VectorXd::Ones(2), Eigen::Vector2d(4.0, 0.5), shortfall);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(2);
+  std::vector<NewtonIteration> its;
+  extrapolating(x, problem, its);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_FALSE(its[1].extrapolation_step);
+  EXPECT_DOUBLE_EQ(its[1].alpha, 1.0);
 }
 
 struct DamBreakSteps {

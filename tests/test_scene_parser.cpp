@@ -171,6 +171,9 @@ TEST(SceneParser, WrongType) {
       "wrong_type_reversal", [](json& d) { d["solvers"]["ip"]["reversal_step"] = "yes"; },
       "solvers.ip.reversal_step", "true or false");
   expect_field_error(
+      "wrong_type_extrapolation", [](json& d) { d["solvers"]["ip"]["extrapolation_step"] = 1; },
+      "solvers.ip.extrapolation_step", "true or false");
+  expect_field_error(
       "wrong_word_curvature", [](json& d) { d["solvers"]["ip"]["curvature_step"] = "always"; },
       "solvers.ip.curvature_step", "expected true, false or \"auto\", got \"always\"");
 }
@@ -179,6 +182,13 @@ TEST(SceneParser, ReversalStepIsOnUnlessTheSceneTurnsItOff) {
   EXPECT_TRUE(load_scene(write_scene("reversal_default", minimal_scene())).ip.reversal_step);
   EXPECT_FALSE(load_scene(write_scene("reversal_off", minimal_scene()), {"solvers.ip.reversal_step=false"})
                    .ip.reversal_step);
+}
+
+TEST(SceneParser, ExtrapolationStepIsOnUnlessTheSceneTurnsItOff) {
+  EXPECT_TRUE(load_scene(write_scene("extrapolation_default", minimal_scene())).ip.extrapolation_step);
+  EXPECT_FALSE(load_scene(write_scene("extrapolation_off", minimal_scene()),
+                          {"solvers.ip.extrapolation_step=false"})
+                   .ip.extrapolation_step);
 }
 
 TEST(SceneParser, CurvatureStepTakesABooleanOrAuto) {

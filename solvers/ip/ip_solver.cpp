@@ -73,6 +73,7 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
   report.backtracks += pre.backtracks;
   report.curvature_jumps += pre.curvature_jumps;
   report.reversal_steps += pre.reversal_steps;
+  report.extrapolation_steps += pre.extrapolation_steps;
   report.line_search_failures += pre.line_search_failures;
   report.activated_directions += pre.activated_directions;
   report.activated_rows += pre.activated_rows;
@@ -116,6 +117,7 @@ class IpSolver : public Solver<Dim> {
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
     newton_.settings().reversal_step = settings_.reversal_step;
+    newton_.settings().extrapolation_step = settings_.extrapolation_step;
     // The iterative path keeps no factorization to solve again on (NewtonStepSolver::resolve).
     newton_.settings().predict_activations =
         settings_.predict_activations && newton_.linear_solver().name() != to_string(IpLinearSolve::pcg);
@@ -472,6 +474,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                                           : nlohmann::json(settings_.curvature_step == IpCurvatureStep::on)},
                    {"curvature_step_above", settings_.curvature_step_above},
                    {"reversal_step", settings_.reversal_step},
+                   {"extrapolation_step", settings_.extrapolation_step},
                    {"active_margin", settings_.active_margin},
                    {"monotone_active_set", settings_.monotone_active_set},
                    {"predict_activations", newton_.settings().predict_activations},

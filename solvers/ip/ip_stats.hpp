@@ -22,6 +22,7 @@ struct IpStats {
   long backtracks = 0;
   long curvature_jumps = 0;  // line searches started at the probed parabola's minimizer
   long reversal_steps = 0;   // line searches started at a reversal's secant step
+  long extrapolation_steps = 0;  // ... at a repeat's secant step, beyond the full step
   long curvature_step_steps = 0;  // steps that ran with the curvature step (auto: chosen)
   int line_search_failures = 0;
   // Newton directions solved again with bulk rows switched on, those rows, and directions
@@ -63,6 +64,7 @@ struct IpStats {
     backtracks += report.backtracks;
     curvature_jumps += report.curvature_jumps;
     reversal_steps += report.reversal_steps;
+    extrapolation_steps += report.extrapolation_steps;
     line_search_failures += report.line_search_failures;
     activated_directions += report.activated_directions;
     activated_rows += report.activated_rows;
@@ -97,6 +99,7 @@ struct IpStats {
         {"backtracks", backtracks},
         {"curvature_jumps", curvature_jumps},
         {"reversal_steps", reversal_steps},
+        {"extrapolation_steps", extrapolation_steps},
         {"curvature_step_steps", curvature_step_steps},
         {"line_search_failures", line_search_failures},
         {"activations", {activated_directions, activated_rows, activation_fallbacks}},
@@ -123,6 +126,7 @@ struct IpStats {
     backtracks = j.at("backtracks");
     curvature_jumps = j.value("curvature_jumps", 0L);
     reversal_steps = j.value("reversal_steps", 0L);  // absent in older checkpoints
+    extrapolation_steps = j.value("extrapolation_steps", 0L);  // ... as this one
     curvature_step_steps = j.value("curvature_step_steps", 0L);  // absent in older checkpoints
     line_search_failures = j.at("line_search_failures");
     const std::vector<long> a = j.value("activations", std::vector<long>{0, 0, 0});  // absent in older checkpoints
@@ -159,6 +163,7 @@ struct IpStats {
     summary["line_search_backtracks"] = backtracks;
     summary["line_search_curvature_jumps"] = curvature_jumps;
     summary["line_search_reversal_steps"] = reversal_steps;
+    summary["line_search_extrapolation_steps"] = extrapolation_steps;
     summary["curvature_step_steps"] = curvature_step_steps;
     summary["line_search_failures"] = line_search_failures;
     summary["activations"] = {{"directions", activated_directions},

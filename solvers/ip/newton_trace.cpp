@@ -31,6 +31,7 @@ const char* limiter(const NewtonIteration& it) {
   if (it.alpha == 0) return "no_decrease";
   if (it.backtracks > 0) return "backtracking";
   if (it.reversal_step) return "reversal";
+  if (it.extrapolation_step) return "extrapolation";
   if (it.feasible_alpha < 1) return "barrier";
   return "none";
 }
