@@ -145,7 +145,8 @@ struct IpSettings {
   // secant estimate of the minimizer along it (NewtonSettings::reversal_step).
   bool reversal_step = true;
   // A direction that repeats the last accepted step, shorter by a steady ratio, starts its line
-  // search at the same secant estimate, beyond the full step (NewtonSettings::extrapolation_step).
+  // search at the same secant estimate, beyond the full step (NewtonSettings::extrapolation_step;
+  // with the Gauss-Newton Hessian model only).
   bool extrapolation_step = true;
   double velocity_tolerance = 0.01;  // fraction of max(h|g|, characteristic speed)
   double density_tolerance = 1e-3;   // eps_rho: the step changes no density by more than this

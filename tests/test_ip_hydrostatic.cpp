@@ -102,14 +102,17 @@ TEST(IpHydrostatic, SoftTankSettlesToTheHydrostaticPressure) {
   ASSERT_TRUE(m["pressure_rms_error_from_density"].is_number());
   EXPECT_LT(m["pressure_rms_error_from_density"].get<double>(), 0.05);
   // Residual speed: the exact state is at rest. It is not the solver's error: each step stops
-  // with |p|_inf / h at about 4e-4 m/s, 25 times below its tolerance. It is a slow
-  // rearrangement of the particles from their lattice, which grows from 2e-4 m/s at 0.1 s to
-  // about 1e-2 m/s at 0.5 s (measured: 0.0115 at 0.485 s and 0.0096 at 0.5 s without the
-  // extrapolation step, 0.0122 and 0.0109 with it). The bound is 1.5 % of the free-fall speed
-  // over the depth, sqrt(2 g H) = 0.99 m/s, and 15 % of h g, the speed gravity adds in one
-  // step: far below any visible motion (s / 4 per step would be 0.06 m/s).
-  EXPECT_LT(m["residual_max_speed"].get<double>(), 1.5e-2);
+  // with |p|_inf / h at about 4e-4 m/s, 25 times below its velocity tolerance (0.01 times
+  // sqrt(2 g H) = 0.99 m/s, i.e. 9.9e-3 m/s). It is a slow rearrangement of the particles from
+  // their lattice, which grows from 2e-4 m/s at 0.1 s to 0.0115 m/s at 0.485 s and 0.0096 at
+  // 0.5 s, where this bound is taken: the bound (1 % of the free-fall speed over the depth, 10 %
+  // of h g) holds with 4 % to spare, and a change of trajectory can move the snapshot past it
+  // (the extrapolation step, were it used with this lumped model, gave 0.0109).
+  EXPECT_LT(m["residual_max_speed"].get<double>(), 1e-2);
   EXPECT_EQ(s.value("penetrations", -1L), 0);
+  // The lumped model keeps its full steps: the extrapolation step is the Gauss-Newton model's
+  // (here it would have taken 20 line searches beyond the full step).
+  EXPECT_EQ(s.value("line_search_extrapolation_steps", -1L), 0);
 }
 
 TEST(IpHydrostatic, RealWaterDoesNotLeakOrCompress) {

@@ -117,7 +117,11 @@ class IpSolver : public Solver<Dim> {
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
     newton_.settings().reversal_step = settings_.reversal_step;
-    newton_.settings().extrapolation_step = settings_.extrapolation_step;
+    // Only on the Gauss-Newton model: with the lumped one's pair blocks the directions do not
+    // repeat at a steady ratio, and on the still tank (scenes/hydrostatic_2d.json) the rule
+    // took 6.72 Newton iterations per step against 4.52 (docs/solver.md, "The extrapolation step").
+    newton_.settings().extrapolation_step =
+        settings_.extrapolation_step && settings_.hessian == IpHessianModel::gauss_newton;
     // The iterative path keeps no factorization to solve again on (NewtonStepSolver::resolve).
     newton_.settings().predict_activations =
         settings_.predict_activations && newton_.linear_solver().name() != to_string(IpLinearSolve::pcg);
