@@ -71,6 +71,17 @@ NewtonReport minimize(bool curvature_step, Eigen::VectorXd& x, UnderModelledQuad
   return newton.minimize(problem, x);
 }
 
+/// Newton's iterations from 0 on E = 1/2 |x|^2 - b.x whose model has E's curvature over
+/// `first` in one coordinate and over `second` in the other.
+std::vector<NewtonIteration> two_coordinates(double first, double second, const Eigen::Vector2d& b,
+                                             bool reversal_step, bool extrapolation_step) {
+  UnderModelledQuadratic problem(Eigen::VectorXd::Ones(2), b, Eigen::Vector2d(first, second));
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(2);
+  std::vector<NewtonIteration> its;
+  minimize(false, x, problem, nullptr, reversal_step, &its, extrapolation_step);
+  return its;
+}
+
 TEST(LineSearch, CurvatureStepLandsOnTheMinimizerTheModelOvershoots) {
   const Eigen::VectorXd a = Eigen::VectorXd::LinSpaced(6, 1.0, 3.0);
   const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(6, -1.0, 2.0);
@@ -180,12 +191,7 @@ TEST(LineSearch, ReversalStepNeedsTheDirectionToPointBack) {
   // (model twice E's: q = +0.5). From the error (-1, -4) the second direction makes an angle
   // of cos = -0.23 with the first: below 90 degrees of a reversal, not a reversal by the
   // rule's -0.7. Its p.p0 < 0 alone would have given the secant step.
-  Eigen::VectorXd shortfall(2);
-  shortfall << 1.9, 0.5;
-  UnderModelledQuadratic problem(Eigen::VectorXd::Ones(2), Eigen::Vector2d(1.0, 4.0), shortfall);
-  Eigen::VectorXd x = Eigen::VectorXd::Zero(2);
-  std::vector<NewtonIteration> its;
-  minimize(false, x, problem, nullptr, true, &its);
+  const std::vector<NewtonIteration> its = two_coordinates(1.9, 0.5, Eigen::Vector2d(1.0, 4.0), true, false);
   ASSERT_GE(its.size(), 2u);
   EXPECT_DOUBLE_EQ(its[0].alpha, 1.0);
   EXPECT_FALSE(its[1].reversal_step);
@@ -298,12 +304,7 @@ TEST(LineSearch, ExtrapolationStepNeedsTheDirectionToRepeat) {
   // x = 0 to the minimizer (4, 0.5) the first direction is (2, 0.95) and the second
   // (1, -0.855), at cos = 0.41 to the first, below the rule's 0.8, though p.p0 > 0 (q = 0.24,
   // a secant step of 1.32). The full step is kept.
-  Eigen::VectorXd shortfall(2);
-  shortfall << 0.5, 1.9;
-  UnderModelledQuadratic problem(Eigen::VectorXd::Ones(2), Eigen::Vector2d(4.0, 0.5), shortfall);
-  Eigen::VectorXd x = Eigen::VectorXd::Zero(2);
-  std::vector<NewtonIteration> its;
-  extrapolating(x, problem, its);
+  const std::vector<NewtonIteration> its = two_coordinates(0.5, 1.9, Eigen::Vector2d(4.0, 0.5), false, true);
   ASSERT_GE(its.size(), 2u);
   EXPECT_FALSE(its[1].extrapolation_step);
   EXPECT_DOUBLE_EQ(its[1].alpha, 1.0);
