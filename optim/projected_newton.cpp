@@ -43,7 +43,7 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
       break;
     }
     ++it.backtracks;
-    alpha *= 0.5;
+    alpha = 0.5 * alpha;
   }
   if (it.curvature_jump) ++report.curvature_jumps;
   if (it.reversal_step) ++report.reversal_steps;
@@ -71,7 +71,7 @@ ProjectedNewton::Secant ProjectedNewton::secant_step(const Eigen::VectorXd& p) c
   if (settings_.reversal_step && cosine < -settings_.reversal_cosine)
     return {last_alpha_ / (1.0 - q), true};
   if (settings_.extrapolation_step && cosine > settings_.extrapolation_cosine && q < 1)
-    return {std::min(last_alpha_ / (1.0 - q), settings_.max_extrapolation * last_alpha_), false};
+    return {std::min(last_alpha_ / (1.0 - q), settings_.max_extrapolation), false};
   return {};
 }
 

@@ -62,8 +62,10 @@ struct NewtonSettings {
   /// The same secant step where p repeats the last accepted direction, shorter by a steady
   /// ratio: cos(p, p0) > extrapolation_cosine and 0 < q < 1. Then the model has 1 / (1 - q)
   /// times E's curvature along p and Newton converges linearly with ratio q at full steps; the
-  /// line search starts at alpha0 / (1 - q) (beyond 1), at most max_extrapolation * alpha0 and
-  /// within the feasible-step bound, and halves from there if E does not fall. Same exceptions
+  /// line search starts at alpha0 / (1 - q) (beyond 1), at most max_extrapolation (a bound on
+  /// alpha itself, so that extrapolations do not compound) and within the feasible-step bound;
+  /// it halves from there if E does not fall (falling back to the Newton step instead took
+  /// the sloshing tank from 4.14 to 4.54 iterations per step). Same exceptions
   /// as the reversal step. It ends the linear convergence of 3D columns at real stiffness, where
   /// directions repeat with q = 0.73-0.75 (docs/solver.md, "The extrapolation step").
   bool extrapolation_step = false;
@@ -142,7 +144,7 @@ class ProjectedNewton {
 
   /// E's minimizer along p in the one-dimensional model of the last accepted step alpha0 p0,
   /// alpha0 / (1 - q), where p reverses p0 (reversal_step) or repeats it shorter
-  /// (extrapolation_step, capped at max_extrapolation alpha0); length 0 where neither applies.
+  /// (extrapolation_step, capped at max_extrapolation); length 0 where neither applies.
   struct Secant {
     double length = 0;
     bool reversal = false;

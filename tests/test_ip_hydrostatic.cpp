@@ -103,11 +103,13 @@ TEST(IpHydrostatic, SoftTankSettlesToTheHydrostaticPressure) {
   EXPECT_LT(m["pressure_rms_error_from_density"].get<double>(), 0.05);
   // Residual speed: the exact state is at rest. It is not the solver's error: each step stops
   // with |p|_inf / h at about 4e-4 m/s, 25 times below its velocity tolerance (0.01 times
-  // sqrt(2 g H) = 0.99 m/s, i.e. 9.9e-3 m/s). It is a slow rearrangement of the particles from
-  // their lattice, which grows from 2e-4 m/s at 0.1 s to 0.0115 m/s at 0.485 s and 0.0096 at
-  // 0.5 s, where this bound is taken: the bound (1 % of the free-fall speed over the depth, 10 %
-  // of h g) holds with 4 % to spare, and a change of trajectory can move the snapshot past it
-  // (the extrapolation step, were it used with this lumped model, gave 0.0109).
+  // sqrt(2 g H) = 0.99 m/s, i.e. 9.9e-3 m/s). It is a burst of rearrangement of the particles
+  // from their lattice: 2e-4 m/s at 0.1 s, 0.0102 at 0.40 s, 0.0115 at 0.485 s, 0.0096 at 0.5 s
+  // where this bound is taken (and in runs to 0.6 s and 1.0 s, whose output interval differs,
+  // 0.014 at 0.6 s and 6.6e-4 at 1.0 s). The bound (1 % of the
+  // free-fall speed over the depth, 10 % of h g) holds here with 4 % to spare, and a change of
+  // trajectory can move the snapshot past it (the extrapolation step, were it used with this
+  // lumped model, gave 0.0109).
   EXPECT_LT(m["residual_max_speed"].get<double>(), 1e-2);
   EXPECT_EQ(s.value("penetrations", -1L), 0);
   // The lumped model keeps its full steps: the extrapolation step is the Gauss-Newton model's

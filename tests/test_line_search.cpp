@@ -277,8 +277,9 @@ TEST(LineSearch, ExtrapolationStepEndsTheLinearConvergenceOfAModelWithTooMuchCur
 
 TEST(LineSearch, ExtrapolationStepIsCappedAndStaysFeasible) {
   // Twenty times E's curvature: q = 0.95 and the secant step would be 20. It is capped at
-  // max_extrapolation (8) times the last step, and by the feasible-step bound where that is
-  // shorter. Each is a decrease of E, and the stop is still judged on a fresh direction.
+  // max_extrapolation (8), and by the feasible-step bound where that is shorter. Each is a
+  // decrease of E, and the stop is still judged on a fresh direction. The cap bounds alpha
+  // itself: after a step of 8 the next secant (8 / (1 - q)) is capped at 8 again, not at 64.
   UnderModelledQuadratic problem(Eigen::VectorXd::Constant(3, 1.0), Eigen::VectorXd::Ones(3), 0.05);
   Eigen::VectorXd x = Eigen::VectorXd::Zero(3);
   std::vector<NewtonIteration> its;
@@ -287,7 +288,9 @@ TEST(LineSearch, ExtrapolationStepIsCappedAndStaysFeasible) {
   ASSERT_GE(its.size(), 2u);
   EXPECT_TRUE(its[1].extrapolation_step);
   EXPECT_NEAR(its[1].alpha, NewtonSettings{}.max_extrapolation, 1e-12);
-  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 1e-5);
+  for (const NewtonIteration& it : its) EXPECT_LE(it.alpha, NewtonSettings{}.max_extrapolation + 1e-12);
+  // The stop: |p| < 1e-6 with p a twentieth of the distance to the minimizer.
+  EXPECT_LT((x - problem.minimizer()).lpNorm<Eigen::Infinity>(), 20 * 1e-6);
 
   problem.set_step_bound(3.0 / NewtonSettings{}.feasible_fraction);  // alpha <= 3
   Eigen::VectorXd y = Eigen::VectorXd::Zero(3);
@@ -297,6 +300,43 @@ TEST(LineSearch, ExtrapolationStepIsCappedAndStaysFeasible) {
   EXPECT_TRUE(its[1].extrapolation_step);
   EXPECT_NEAR(its[1].alpha, 3.0, 1e-12);
   for (const NewtonIteration& it : its) EXPECT_LE(it.alpha, 3.0 + 1e-12);
+}
+
+/// E = 1/2 |x|^2 - b.x whose model has twice E's curvature at the first Hessian and 1.2 times
+/// it at every later one.
+class StiffeningThenSofterModel : public Problem {
+ public:
+  double value(const Eigen::VectorXd& x) override { return 0.5 * x.squaredNorm() - x.sum(); }
+  void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    g = x - Eigen::VectorXd::Ones(x.size());
+  }
+  void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
+    h.reset(1, static_cast<int>(x.size()));
+    h.blocks.setConstant(calls_++ == 0 ? 2.0 : 1.2);
+  }
+
+ private:
+  int calls_ = 0;
+};
+
+TEST(LineSearch, ARefusedExtrapolationHalvesFromTheSecantStep) {
+  // The first full step covers half the distance; the second direction is q = 1 / 1.2 of the
+  // first, so the secant step is 6, but E's minimizer along it is at 1.2: E at 6 and at 3 is
+  // above E at the start, and the search accepts 1.5 (closer to 1.2 than the Newton step).
+  StiffeningThenSofterModel problem;
+  NewtonSettings settings;
+  settings.extrapolation_step = true;
+  settings.step_tolerance = 1e-6;
+  std::vector<NewtonIteration> its;
+  settings.on_iteration = [&its](const NewtonIteration& it) { its.push_back(it); };
+  ProjectedNewton newton(settings, make_newton_step_solver("full", LinearSolveSettings{}));
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(3);
+  EXPECT_TRUE(newton.minimize(problem, x).converged);
+  ASSERT_GE(its.size(), 2u);
+  EXPECT_TRUE(its[1].extrapolation_step);
+  EXPECT_EQ(its[1].backtracks, 2);
+  EXPECT_DOUBLE_EQ(its[1].alpha, 1.5);
+  EXPECT_LT(its[1].energy_after, its[1].energy_before);
 }
 
 TEST(LineSearch, ExtrapolationStepNeedsTheDirectionToRepeat) {
