@@ -43,7 +43,7 @@ double ProjectedNewton::line_search(Problem& problem, const Eigen::VectorXd& p, 
       break;
     }
     ++it.backtracks;
-    alpha = 0.5 * alpha;
+    alpha *= 0.5;
   }
   if (it.curvature_jump) ++report.curvature_jumps;
   if (it.reversal_step) ++report.reversal_steps;
