@@ -115,6 +115,7 @@ TEST(IpHydrostatic, SoftTankSettlesToTheHydrostaticPressure) {
   // The lumped model keeps its full steps: the extrapolation step is the Gauss-Newton model's
   // (here it would have taken 20 line searches beyond the full step).
   EXPECT_EQ(s.value("line_search_extrapolation_steps", -1L), 0);
+  EXPECT_EQ(s.at("ip").value("extrapolation_step", true), false) << "the summary says the rule was off";
 }
 
 TEST(IpHydrostatic, RealWaterDoesNotLeakOrCompress) {

@@ -53,7 +53,7 @@ class UnderModelledQuadratic : public Problem {
 };
 
 /// Newton from x; `first` receives the first iteration's record, `all` every one.
-NewtonReport minimize(bool curvature_step, Eigen::VectorXd& x, UnderModelledQuadratic& problem,
+NewtonReport minimize(bool curvature_step, Eigen::VectorXd& x, Problem& problem,
                       NewtonIteration* first = nullptr, bool reversal_step = false,
                       std::vector<NewtonIteration>* all = nullptr, bool extrapolation_step = false) {
   NewtonSettings settings;
@@ -242,7 +242,7 @@ TEST(LineSearch, ReversalStepTakesTheDirectionWhoseStopIsAcceptedWhole) {
 }
 
 /// Newton with the extrapolation step alone (no reversal, no curvature step), every iteration.
-NewtonReport extrapolating(Eigen::VectorXd& x, UnderModelledQuadratic& problem,
+NewtonReport extrapolating(Eigen::VectorXd& x, Problem& problem,
                            std::vector<NewtonIteration>& its) {
   return minimize(false, x, problem, nullptr, false, &its, true);
 }
@@ -324,14 +324,9 @@ TEST(LineSearch, ARefusedExtrapolationHalvesFromTheSecantStep) {
   // first, so the secant step is 6, but E's minimizer along it is at 1.2: E at 6 and at 3 is
   // above E at the start, and the search accepts 1.5 (closer to 1.2 than the Newton step).
   StiffeningThenSofterModel problem;
-  NewtonSettings settings;
-  settings.extrapolation_step = true;
-  settings.step_tolerance = 1e-6;
-  std::vector<NewtonIteration> its;
-  settings.on_iteration = [&its](const NewtonIteration& it) { its.push_back(it); };
-  ProjectedNewton newton(settings, make_newton_step_solver("full", LinearSolveSettings{}));
   Eigen::VectorXd x = Eigen::VectorXd::Zero(3);
-  EXPECT_TRUE(newton.minimize(problem, x).converged);
+  std::vector<NewtonIteration> its;
+  EXPECT_TRUE(extrapolating(x, problem, its).converged);
   ASSERT_GE(its.size(), 2u);
   EXPECT_TRUE(its[1].extrapolation_step);
   EXPECT_EQ(its[1].backtracks, 2);

@@ -478,7 +478,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                                           : nlohmann::json(settings_.curvature_step == IpCurvatureStep::on)},
                    {"curvature_step_above", settings_.curvature_step_above},
                    {"reversal_step", settings_.reversal_step},
-                   {"extrapolation_step", settings_.extrapolation_step},
+                   {"extrapolation_step", newton_.settings().extrapolation_step},  // as used
                    {"active_margin", settings_.active_margin},
                    {"monotone_active_set", settings_.monotone_active_set},
                    {"predict_activations", newton_.settings().predict_activations},
