@@ -1,15 +1,18 @@
 // Benchmarks of one Newton iteration of the IP solver, by part: neighbours and densities,
 // gradient + Hessian assembly, factorization (full H and Schur S), solve, one line-search
-// energy evaluation; and of the Schur path's parts alone: forming S, factorizing S. 2D at 10^3,
-// 10^4, 10^5 particles; 3D at 10^3, 10^4 (10^5 full H in 3D does not fit a laptop:
-// docs/design.md §2b). Every particle is compressed (the expensive case).
+// energy evaluation; and of the Schur path's parts alone: forming S, factorizing S, solving it
+// by AMG-preconditioned CG (the pcg path). 2D at 10^3, 10^4, 10^5 particles; 3D at 10^3, 10^4
+// (10^5 full H in 3D does not fit a laptop: docs/design.md §2b). Every particle is compressed
+// (the expensive case).
 // Run: ./build/ipsph_bench --benchmark_filter=Ip
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <limits>
 
 #include "bench/bench_common.hpp"
 #include "energy/incremental_potential.hpp"
+#include "optim/amg_pcg.hpp"
 #include "optim/linear_solver.hpp"
 
 namespace ipsph {
@@ -110,6 +113,35 @@ void BM_IpSchurFactorization(benchmark::State& state) {
   state.counters["nested_dissection"] = timings.nested_dissection_orderings;
 }
 
+/// The iterative path's solve of S lambda = R_a B^-1 rhs alone: the AMG setup and CG from a cold
+/// start, at the pcg path's default stop (RMS row residual 1e-6). Second argument: BoomerAMG's
+/// levels of aggressive coarsening (1 the default, 0 the plain HMIS hierarchy).
+template <int Dim>
+void BM_IpPcgSolve(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  SchurSystem system;
+  form_schur_system(f.hessian, system);
+  const Eigen::VectorXd b = schur_rhs(system, -f.gradient);
+  AmgPcgSettings settings;
+  settings.absolute_tolerance = 1e-6 * std::sqrt(static_cast<double>(system.size()));
+  settings.aggressive_levels = static_cast<int>(state.range(1));
+  AmgPcgReport total;
+  for (auto _ : state) {
+    Eigen::VectorXd lambda = Eigen::VectorXd::Zero(system.size());
+    const AmgPcgReport report = solve_amg_pcg(system.S, b, lambda, settings);
+    if (!report.converged) state.SkipWithError("CG did not converge");
+    total.iterations += report.iterations;
+    total.setup_s += report.setup_s;
+    total.solve_s += report.solve_s;
+    benchmark::DoNotOptimize(lambda.data());
+  }
+  const double iterations = static_cast<double>(state.iterations());
+  state.counters["unknowns"] = system.size();
+  state.counters["cg_iterations"] = total.iterations / iterations;
+  state.counters["setup_ms"] = 1e3 * total.setup_s / iterations;
+  state.counters["cg_ms"] = 1e3 * total.solve_s / iterations;
+}
+
 template <int Dim>
 void BM_IpLineSearchEvaluation(benchmark::State& state) {
   NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
@@ -135,7 +167,8 @@ IPSPH_IP_BENCH(3, Arg(1000)->Arg(10000));
 
 #define IPSPH_SCHUR_BENCH(Dim, ...)                                                                   \
   BENCHMARK(BM_IpSchurFormation<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
-  BENCHMARK(BM_IpSchurFactorization<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond)
+  BENCHMARK(BM_IpSchurFactorization<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
+  BENCHMARK(BM_IpPcgSolve<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond)
 
 IPSPH_SCHUR_BENCH(2, 1000, 10000, 100000);
 IPSPH_SCHUR_BENCH(3, 1000, 10000);

@@ -77,9 +77,12 @@ HYPRE_ParVector fill(IjVector& ij, const Eigen::VectorXd& v, const std::vector<H
 }
 
 /// BoomerAMG as a preconditioner: one V-cycle, HMIS coarsening with extended+i interpolation
-/// (hypre's recommendation for unstructured problems), symmetric hybrid Gauss-Seidel so that
-/// the preconditioner stays symmetric, as CG needs.
-void configure(Amg& amg, double strong_threshold) {
+/// (hypre's recommendation for unstructured problems), aggressive coarsening on the top levels
+/// (AmgPcgSettings), and l1-scaled symmetric hybrid Gauss-Seidel so that the preconditioner stays
+/// symmetric, as CG needs, and convergent whatever the thread blocks. Without the aggressive
+/// level, HMIS halved the rows per level while the entries per row tripled: the coarse levels
+/// held 2.5x the entries of S, and the smoother's sweeps over them set the cost of a CG iteration.
+void configure(Amg& amg, const AmgPcgSettings& settings) {
   check(HYPRE_BoomerAMGCreate(&amg.handle), "BoomerAMGCreate");
   HYPRE_Solver solver = amg.handle;
   HYPRE_BoomerAMGSetPrintLevel(solver, 0);
@@ -88,9 +91,10 @@ void configure(Amg& amg, double strong_threshold) {
   HYPRE_BoomerAMGSetCoarsenType(solver, 10);
   HYPRE_BoomerAMGSetInterpType(solver, 6);
   HYPRE_BoomerAMGSetPMaxElmts(solver, 4);
-  HYPRE_BoomerAMGSetRelaxType(solver, 6);
+  HYPRE_BoomerAMGSetAggNumLevels(solver, settings.aggressive_levels);
+  HYPRE_BoomerAMGSetRelaxType(solver, 8);
   HYPRE_BoomerAMGSetNumSweeps(solver, 1);
-  HYPRE_BoomerAMGSetStrongThreshold(solver, strong_threshold);
+  HYPRE_BoomerAMGSetStrongThreshold(solver, settings.strong_threshold);
 }
 
 void configure(Pcg& pcg, const AmgPcgSettings& settings, const Amg& amg) {
@@ -124,7 +128,7 @@ AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::Ve
   const HYPRE_ParVector rhs = fill(ij_rhs, b, indices), solution = fill(ij_solution, x, indices);
   Amg amg;
   Pcg pcg;
-  configure(amg, settings.strong_threshold);
+  configure(amg, settings);
   configure(pcg, settings, amg);
   check(HYPRE_ParCSRPCGSetup(pcg.handle, matrix, rhs, solution), "PCG setup");
   report.setup_s = seconds_since(start);

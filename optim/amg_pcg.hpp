@@ -16,6 +16,11 @@ struct AmgPcgSettings {
   // BoomerAMG's strength of connection: 0.8 measured 11-14 CG iterations per solve on the
   // 12 800-particle dam break, 0.25 (hypre's 2D default) 60-140, 0.5 22-27.
   double strong_threshold = 0.8;
+  // Levels of aggressive coarsening at the top of the hierarchy (hypre's AggNumLevels). 1 cut the
+  // operator complexity from 3.5-3.9 to 1.4-1.5 and the time per CG iteration 3x on the 2D
+  // scaling states at 10^4-10^5 rows, for 1-3 more CG iterations per solve; 0 is the plain HMIS
+  // hierarchy (docs/performance.md, "Iterative path").
+  int aggressive_levels = 1;
 };
 
 struct AmgPcgReport {

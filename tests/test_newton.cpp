@@ -27,6 +27,7 @@
 #include "tests/tank_world.hpp"
 #include "solvers/solver.hpp"
 #include "energy/incremental_potential.hpp"
+#include "optim/amg_pcg.hpp"
 #include "optim/linear_solver.hpp"
 #include "optim/pcg_step.hpp"
 #include "optim/schur_system.hpp"
@@ -98,15 +99,17 @@ TYPED_TEST_SUITE(Newton, Dimensions, DimensionName);
 
 /// The Newton system at a compressed, jittered block in the corner of a tank, the lowest layers
 /// inside d_hat = s/2 of the walls, random velocities, gravity: H (as the potential builds it
-/// in `mode`) and rhs = -grad E at the block.
+/// in `mode`) and rhs = -grad E at the block. The block is block_counts(Dim) in a tank of 8
+/// cells unless `counts` and `cells` say otherwise.
 template <int Dim>
 void compressed_tank_system(double bulk_modulus, double dt, HessianMode mode, StructuredHessian& h,
-                            Eigen::VectorXd& rhs, double* particle_mass = nullptr) {
+                            Eigen::VectorXd& rhs, double* particle_mass = nullptr,
+                            const std::vector<int>& counts = {}, int cells = 8) {
   const double s = 0.01;
-  World<Dim> world = make_tank_world<Dim>(s, 8, bulk_modulus);
+  World<Dim> world = make_tank_world<Dim>(s, cells, bulk_modulus);
   world.gravity = Vec<Dim>::Zero();
   world.gravity[1] = -9.81;
-  const Points<Dim> x = corner_block<Dim>(s, block_counts(Dim), 0.93, 0.1, 7);
+  const Points<Dim> x = corner_block<Dim>(s, counts.empty() ? block_counts(Dim) : counts, 0.93, 0.1, 7);
   world.fluid.position = x;
   std::mt19937 rng(8);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
@@ -254,6 +257,47 @@ TYPED_TEST(Newton, PcgStepMatchesTheCholmodStep) {
 }
 TYPED_TEST(Newton, PcgStepMatchesTheCholmodStepAtRealStiffness) {
   check_pcg_against_schur<TypeParam::value>(2.2e9, 0.005);
+}
+
+// BoomerAMG's aggressive coarsening (the default, optim/amg_pcg.hpp) makes a cheaper hierarchy,
+// not another answer: with and without it CG from a cold start meets a tight stop, both give
+// CHOLMOD's Newton step to round-off, and the preconditioner stays one CG can use (symmetric
+// and positive: a broken one stalls CG).
+TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
+  constexpr int Dim = TypeParam::value;
+  StructuredHessian h;
+  Eigen::VectorXd rhs;
+  // Large enough for a hierarchy of several levels (a few dozen rows is one coarse solve).
+  const std::vector<int> counts = Dim == 2 ? std::vector<int>{40, 30} : std::vector<int>{12, 12, 10};
+  compressed_tank_system<Dim>(2.2e9, 0.005, HessianMode::gauss_newton, h, rhs, nullptr, counts,
+                              Dim == 2 ? 44 : 14);
+  SchurCholeskyStep schur;
+  LinearSolveTimings schur_timings;
+  const Eigen::VectorXd p_schur = schur.solve(h, rhs, nullptr, schur_timings);
+  SchurSystem system;
+  form_schur_system(h, system);
+  const int m = system.size();
+  ASSERT_GT(m, 1000);
+  const Eigen::VectorXd b = schur_rhs(system, rhs);
+  int iterations[2];
+  for (const int levels : {0, 1}) {
+    AmgPcgSettings settings;
+    settings.absolute_tolerance = 1e-10 * std::sqrt(m);
+    settings.aggressive_levels = levels;
+    Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
+    const AmgPcgReport report = solve_amg_pcg(system.S, b, lambda, settings);
+    iterations[levels] = report.iterations;
+    const Eigen::VectorXd p = schur_back_substitute(system, rhs, lambda);
+    const double difference =
+        (p - p_schur).lpNorm<Eigen::Infinity>() / p_schur.lpNorm<Eigen::Infinity>();
+    if (verbose())
+      std::printf("  aggressive levels %d: rows %d, cg %d, residual %.2e / |b| %.2e, step diff %.2e\n",
+                  levels, m, report.iterations, report.residual_norm, b.norm(), difference);
+    EXPECT_TRUE(report.converged);
+    EXPECT_LE((system.S * lambda - b).norm(), settings.absolute_tolerance);
+    EXPECT_LT(difference, 1e-7);
+  }
+  EXPECT_LT(iterations[1], 2 * iterations[0] + 10);
 }
 
 // ---------------------------------------------------------------------------------------------
