@@ -33,15 +33,17 @@ HessianMode hessian_mode(IpHessianModel model) {
   throw std::invalid_argument("unknown hessian model");
 }
 
-/// Fluid particles from which `linear = "auto"` takes the iterative path (docs/performance.md,
-/// "Iterative path": the measured crossover of schur and pcg on the 2D dam break).
-constexpr long pcg_crossover_particles = 50000;
+/// Fluid particles from which `linear = "auto"` takes the iterative path: the measured crossover
+/// of schur and pcg on the dam-break scaling states, one thread (docs/performance.md, "Iterative
+/// path"). A 3D factor fills faster, but its CG needs more iterations per solve: 3D crosses later.
+long pcg_crossover_particles(int dimension) { return dimension == 2 ? 30000 : 40000; }
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
 std::string linear_name(const Scene& scene, long particles) {
   if (scene.ip.hessian == IpHessianModel::projected) return to_string(IpLinearSolve::full);
   if (scene.ip.linear != IpLinearSolve::automatic) return to_string(scene.ip.linear);
-  return to_string(particles >= pcg_crossover_particles ? IpLinearSolve::pcg : IpLinearSolve::schur);
+  return to_string(particles >= pcg_crossover_particles(scene.dimension) ? IpLinearSolve::pcg
+                                                                          : IpLinearSolve::schur);
 }
 
 /// The potential's settings; `linearized` selects the linearized bulk term, `linear` names the
