@@ -196,10 +196,12 @@ bool same_structure(const SchurPattern& pattern, const StructuredHessian& h) {
          std::equal(pattern.rows_inner.begin(), pattern.rows_inner.end(), R.innerIndexPtr());
 }
 
-/// Ra = R with the rows of weight 0 zeroed; RB = Ra B^{-1}, node block by node block.
+/// Ra = R with the rows of weight 0 zeroed; RB = Ra B^{-1}, node block by node block. Size: the
+/// block size, or 0 for any (as fill_s).
+template <int Size>
 void fill_rows(const StructuredHessian& h, SchurSystem& system) {
   const std::vector<int>& block_of_entry = system.pattern.block_of_entry;
-  const int size = h.block_size;
+  const int size = Size > 0 ? Size : h.block_size;
   const int m = static_cast<int>(h.rows.rows());
   const int* outer = h.rows.outerIndexPtr();
   const int* inner = h.rows.innerIndexPtr();
@@ -290,10 +292,16 @@ void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
     return;
   }
   if (!same_structure(system.pattern, h)) build_pattern(h, system);
-  fill_rows(h, system);
-  if (h.block_size == 2) fill_s<2>(h, system);
-  else if (h.block_size == 3) fill_s<3>(h, system);
-  else fill_s<0>(h, system);
+  if (h.block_size == 2) {
+    fill_rows<2>(h, system);
+    fill_s<2>(h, system);
+  } else if (h.block_size == 3) {
+    fill_rows<3>(h, system);
+    fill_s<3>(h, system);
+  } else {
+    fill_rows<0>(h, system);
+    fill_s<0>(h, system);
+  }
 }
 
 Eigen::VectorXd schur_rhs(const SchurSystem& system, const Eigen::VectorXd& rhs) {
