@@ -14,6 +14,7 @@
 #include "energy/incremental_potential.hpp"
 #include "optim/amg_pcg.hpp"
 #include "optim/linear_solver.hpp"
+#include "optim/parallel_runtime.hpp"
 
 namespace ipsph {
 
@@ -125,11 +126,16 @@ void BM_IpPcgSolve(benchmark::State& state) {
   AmgPcgSettings settings;
   settings.absolute_tolerance = 1e-6 * std::sqrt(static_cast<double>(system.size()));
   settings.aggressive_levels = static_cast<int>(state.range(1));
-  AmgPcgReport total;
+  AmgPcgReport total, last;
+  ensure_parallel_runtime();  // MPI's start, once per process, outside the timed loop
   for (auto _ : state) {
     Eigen::VectorXd lambda = Eigen::VectorXd::Zero(system.size());
     const AmgPcgReport report = solve_amg_pcg(system.S, b, lambda, settings);
-    if (!report.converged) state.SkipWithError("CG did not converge");
+    if (!report.converged) {
+      state.SkipWithError("CG did not converge");
+      break;
+    }
+    last = report;
     total.iterations += report.iterations;
     total.setup_s += report.setup_s;
     total.solve_s += report.solve_s;
@@ -140,6 +146,9 @@ void BM_IpPcgSolve(benchmark::State& state) {
   state.counters["cg_iterations"] = total.iterations / iterations;
   state.counters["setup_ms"] = 1e3 * total.setup_s / iterations;
   state.counters["cg_ms"] = 1e3 * total.solve_s / iterations;
+  state.counters["levels"] = static_cast<double>(last.level_rows.size());
+  if (last.level_rows.size() > 1)
+    state.counters["coarse_rows_ratio"] = static_cast<double>(last.level_rows[1]) / last.level_rows[0];
 }
 
 template <int Dim>

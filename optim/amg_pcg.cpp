@@ -77,11 +77,13 @@ HYPRE_ParVector fill(IjVector& ij, const Eigen::VectorXd& v, const std::vector<H
 }
 
 /// BoomerAMG as a preconditioner: one V-cycle, HMIS coarsening with extended+i interpolation
-/// (hypre's recommendation for unstructured problems), aggressive coarsening on the top levels
-/// (AmgPcgSettings), and l1-scaled symmetric hybrid Gauss-Seidel so that the preconditioner stays
-/// symmetric, as CG needs, and convergent whatever the thread blocks. Without the aggressive
-/// level, HMIS halved the rows per level while the entries per row tripled: the coarse levels
-/// held 2.5x the entries of S, and the smoother's sweeps over them set the cost of a CG iteration.
+/// (hypre's recommendation for unstructured problems), below aggressive coarsening with multipass
+/// interpolation on the top levels (AmgPcgSettings), and l1-scaled symmetric hybrid Gauss-Seidel
+/// so that the preconditioner stays symmetric, as CG needs. (On one rank and Debian's hypre,
+/// which has no OpenMP, l1 scaling changes nothing; across MPI ranks it keeps the hybrid
+/// smoother convergent.) Without the aggressive level, HMIS halved the rows per level while the
+/// entries per row grew from 32 to 121: the coarse levels held 2.5x the entries of S, and the
+/// smoother's sweeps over them set the cost of a CG iteration.
 void configure(Amg& amg, const AmgPcgSettings& settings) {
   check(HYPRE_BoomerAMGCreate(&amg.handle), "BoomerAMGCreate");
   HYPRE_Solver solver = amg.handle;
@@ -92,6 +94,7 @@ void configure(Amg& amg, const AmgPcgSettings& settings) {
   HYPRE_BoomerAMGSetInterpType(solver, 6);
   HYPRE_BoomerAMGSetPMaxElmts(solver, 4);
   HYPRE_BoomerAMGSetAggNumLevels(solver, settings.aggressive_levels);
+  HYPRE_BoomerAMGSetAggInterpType(solver, 4);  // multipass (hypre 2.26's default, pinned)
   HYPRE_BoomerAMGSetRelaxType(solver, 8);
   HYPRE_BoomerAMGSetNumSweeps(solver, 1);
   HYPRE_BoomerAMGSetStrongThreshold(solver, settings.strong_threshold);
@@ -113,6 +116,8 @@ void configure(Pcg& pcg, const AmgPcgSettings& settings, const Amg& amg) {
 AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::VectorXd& b,
                            Eigen::VectorXd& x, const AmgPcgSettings& settings) {
   if (!(settings.absolute_tolerance > 0)) throw std::invalid_argument("AMG-PCG needs a tolerance > 0");
+  if (settings.aggressive_levels < 0)
+    throw std::invalid_argument("AMG-PCG needs aggressive_levels >= 0");
   ensure_parallel_runtime();
   int ranks = 1;
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
@@ -132,6 +137,14 @@ AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::Ve
   configure(pcg, settings, amg);
   check(HYPRE_ParCSRPCGSetup(pcg.handle, matrix, rhs, solution), "PCG setup");
   report.setup_s = seconds_since(start);
+  // cgrid[i]: the coarsest level that holds row i.
+  std::vector<HYPRE_Int> cgrid(b.size(), 0);
+  check(HYPRE_BoomerAMGGetGridHierarchy(amg.handle, cgrid.data()), "BoomerAMGGetGridHierarchy");
+  for (const HYPRE_Int level : cgrid) {
+    if (static_cast<size_t>(level) >= report.level_rows.size()) report.level_rows.resize(level + 1, 0);
+    ++report.level_rows[level];
+  }
+  for (size_t l = report.level_rows.size(); l-- > 1;) report.level_rows[l - 1] += report.level_rows[l];
 
   start = Clock::now();
   // A solve that stops at the iteration cap returns an error flag: reported, not thrown.

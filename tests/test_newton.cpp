@@ -260,9 +260,11 @@ TYPED_TEST(Newton, PcgStepMatchesTheCholmodStepAtRealStiffness) {
 }
 
 // BoomerAMG's aggressive coarsening (the default, optim/amg_pcg.hpp) makes a cheaper hierarchy,
-// not another answer: with and without it CG from a cold start meets a tight stop, both give
-// CHOLMOD's Newton step to round-off, and the preconditioner stays one CG can use (symmetric
-// and positive: a broken one stalls CG).
+// not another answer: with it the first coarse level is much smaller than HMIS alone makes it
+// (0.11 against 0.38 of the rows here in 2D, 0.10 against 0.22 in 3D), and with and without it
+// CG from a cold start meets a tight stop and gives CHOLMOD's Newton step to round-off. (A
+// preconditioner CG cannot use, such as a forward-only Gauss-Seidel smoother, stalls CG at its
+// cap here.)
 TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
   constexpr int Dim = TypeParam::value;
   StructuredHessian h;
@@ -280,6 +282,7 @@ TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
   ASSERT_GT(m, 1000);
   const Eigen::VectorXd b = schur_rhs(system, rhs);
   int iterations[2];
+  double coarse_ratio[2];
   for (const int levels : {0, 1}) {
     AmgPcgSettings settings;
     settings.absolute_tolerance = 1e-10 * std::sqrt(m);
@@ -287,17 +290,28 @@ TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
     Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
     const AmgPcgReport report = solve_amg_pcg(system.S, b, lambda, settings);
     iterations[levels] = report.iterations;
+    ASSERT_GE(report.level_rows.size(), 2u);
+    EXPECT_EQ(report.level_rows[0], m);
+    coarse_ratio[levels] = static_cast<double>(report.level_rows[1]) / m;
     const Eigen::VectorXd p = schur_back_substitute(system, rhs, lambda);
     const double difference =
         (p - p_schur).lpNorm<Eigen::Infinity>() / p_schur.lpNorm<Eigen::Infinity>();
     if (verbose())
-      std::printf("  aggressive levels %d: rows %d, cg %d, residual %.2e / |b| %.2e, step diff %.2e\n",
-                  levels, m, report.iterations, report.residual_norm, b.norm(), difference);
+      std::printf("  aggressive levels %d: rows %d, levels %zu, first coarse level %.3f of the rows, "
+                  "cg %d, residual %.2e / |b| %.2e, step diff %.2e\n",
+                  levels, m, report.level_rows.size(), coarse_ratio[levels], report.iterations,
+                  report.residual_norm, b.norm(), difference);
     EXPECT_TRUE(report.converged);
     EXPECT_LE((system.S * lambda - b).norm(), settings.absolute_tolerance);
     EXPECT_LT(difference, 1e-7);
   }
+  EXPECT_LT(coarse_ratio[1], 0.6 * coarse_ratio[0]);
   EXPECT_LT(iterations[1], 2 * iterations[0] + 10);
+  AmgPcgSettings negative;
+  negative.absolute_tolerance = 1.0;
+  negative.aggressive_levels = -1;
+  Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
+  EXPECT_THROW(solve_amg_pcg(system.S, b, lambda, negative), std::invalid_argument);
 }
 
 // ---------------------------------------------------------------------------------------------

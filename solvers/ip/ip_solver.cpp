@@ -35,7 +35,8 @@ HessianMode hessian_mode(IpHessianModel model) {
 
 /// Fluid particles from which `linear = "auto"` takes the iterative path: the measured crossover
 /// of schur and pcg on the dam-break scaling states, one thread (docs/performance.md, "Iterative
-/// path"). A 3D factor fills faster, but its CG needs more iterations per solve: 3D crosses later.
+/// path"). A 3D factor fills faster, but 3D's pcg path takes more Newton iterations and about
+/// four times the CG iterations per solve: 3D crosses later.
 long pcg_crossover_particles(int dimension) { return dimension == 2 ? 30000 : 40000; }
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
