@@ -5,6 +5,7 @@
 #include <HYPRE.h>
 #include <HYPRE_krylov.h>
 #include <HYPRE_parcsr_ls.h>
+#include <_hypre_parcsr_ls.h>
 #include <chrono>
 #include <numeric>
 #include <stdexcept>
@@ -137,14 +138,12 @@ AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::Ve
   configure(pcg, settings, amg);
   check(HYPRE_ParCSRPCGSetup(pcg.handle, matrix, rhs, solution), "PCG setup");
   report.setup_s = seconds_since(start);
-  // cgrid[i]: the coarsest level that holds row i.
-  std::vector<HYPRE_Int> cgrid(b.size(), 0);
-  check(HYPRE_BoomerAMGGetGridHierarchy(amg.handle, cgrid.data()), "BoomerAMGGetGridHierarchy");
-  for (const HYPRE_Int level : cgrid) {
-    if (static_cast<size_t>(level) >= report.level_rows.size()) report.level_rows.resize(level + 1, 0);
-    ++report.level_rows[level];
-  }
-  for (size_t l = report.level_rows.size(); l-- > 1;) report.level_rows[l - 1] += report.level_rows[l];
+  // The hierarchy's sizes from hypre's own AMG data (its internal header: the public
+  // HYPRE_BoomerAMGGetGridHierarchy of hypre 2.26 leaks a work array at every call).
+  const auto* data = static_cast<const hypre_ParAMGData*>(static_cast<void*>(amg.handle));
+  for (int l = 0; l < hypre_ParAMGDataNumLevels(data); ++l)
+    report.level_rows.push_back(
+        static_cast<int>(hypre_ParCSRMatrixGlobalNumRows(hypre_ParAMGDataAArray(data)[l])));
 
   start = Clock::now();
   // A solve that stops at the iteration cap returns an error flag: reported, not thrown.
