@@ -94,7 +94,9 @@ void BM_IpSchurFormation(benchmark::State& state) {
   }
   state.counters["particles"] = f.world.fluid.size();
   state.counters["unknowns"] = system.size();
-  state.counters["nnz_per_row"] = static_cast<double>(system.S.nonZeros()) / std::max(1, system.size());
+  // Entries per row of the whole S (stored as its lower triangle).
+  state.counters["nnz_per_row"] =
+      static_cast<double>(2 * system.S.nonZeros() - system.size()) / std::max(1, system.size());
 }
 
 /// The numeric Cholesky of S alone (symbolic analysis reused, as on an unchanged pattern).
@@ -128,9 +130,10 @@ void BM_IpPcgSolve(benchmark::State& state) {
   settings.aggressive_levels = static_cast<int>(state.range(1));
   AmgPcgReport total, last;
   ensure_parallel_runtime();  // MPI's start, once per process, outside the timed loop
+  const Eigen::SparseMatrix<double> S = whole_schur_matrix(system);
   for (auto _ : state) {
     Eigen::VectorXd lambda = Eigen::VectorXd::Zero(system.size());
-    const AmgPcgReport report = solve_amg_pcg(system.S, b, lambda, settings);
+    const AmgPcgReport report = solve_amg_pcg(S, b, lambda, settings);
     if (!report.converged) {
       state.SkipWithError("CG did not converge");
       break;

@@ -86,7 +86,8 @@ void SparseCholesky::order_amd(const Eigen::SparseMatrix<double>& A) {
 
 bool SparseCholesky::order_metis(const Eigen::SparseMatrix<double>& A) {
   const int n = static_cast<int>(A.rows());
-  // A is stored whole; METIS orders the graph of its upper triangle (stype 1), diagonal ignored.
+  // A is the whole symmetric matrix; METIS orders the graph of its upper triangle (stype 1),
+  // diagonal ignored.
   cholmod_sparse view = Eigen::viewAsCholmod(A);
   view.stype = 1;
   std::vector<int> perm(n);
@@ -102,16 +103,18 @@ bool SparseCholesky::order_metis(const Eigen::SparseMatrix<double>& A) {
 void SparseCholesky::order_and_analyse(const Eigen::SparseMatrix<double>& A,
                                        LinearSolveTimings& timings) {
   const int n = static_cast<int>(A.rows());
-  order_amd(A);
+  // The orderings read the whole symmetric pattern: A's lower triangle, mirrored.
+  const Eigen::SparseMatrix<double> whole = A.selfadjointView<Eigen::Lower>();
+  order_amd(whole);
   permute_pattern(A);
   double lnz = analyse();
   const double fl = llt_.cholmod().fl;
   // When to try METIS: CHOLMOD's own test (cholmod_core.h, Common->nmethods = 0) with the bound
   // measured here (docs/performance.md, "The ordering of large factors").
-  const double lower_nonzeros = 0.5 * static_cast<double>(A.nonZeros() + n);
+  const double lower_nonzeros = static_cast<double>(permuted_.nonZeros());
   if (fl >= nested_dissection_above * lnz && lnz >= 5 * lower_nonzeros) {
     const std::vector<int> amd = inverse_;
-    if (order_metis(A)) {
+    if (order_metis(whole)) {
       permute_pattern(A);
       const double metis_lnz = analyse();
       if (llt_.cholmod().fl < fl) {
@@ -129,26 +132,27 @@ void SparseCholesky::order_and_analyse(const Eigen::SparseMatrix<double>& A,
 }
 
 void SparseCholesky::permute_pattern(const Eigen::SparseMatrix<double>& A) {
-  // The lower triangle of P A P^T, the only part CHOLMOD reads (A is stored whole and
-  // symmetric: of an entry and its mirror, the one that lands on or below the diagonal is
-  // kept). First its transpose U with unsorted columns, then permuted_ = U^T, sorted by
-  // construction; source_ gives each entry of permuted_ its entry of A.
+  // The lower triangle of P A P^T, the only part CHOLMOD reads, from A's lower triangle (A may
+  // be stored whole: its entries above the diagonal are skipped); an entry that the ordering
+  // moves above the diagonal is taken mirrored. First its transpose U with unsorted columns,
+  // then permuted_ = U^T, sorted by construction; source_ gives each entry of permuted_ its
+  // entry of A.
   const int n = static_cast<int>(A.rows());
   const int* outer = A.outerIndexPtr();
   const int* inner = A.innerIndexPtr();
   std::vector<int> start(n + 1, 0);
   for (int j = 0; j < n; ++j)
     for (int p = outer[j]; p < outer[j + 1]; ++p)
-      if (inverse_[inner[p]] >= inverse_[j]) ++start[inverse_[inner[p]] + 1];
+      if (inner[p] >= j) ++start[std::max(inverse_[inner[p]], inverse_[j]) + 1];
   for (int c = 0; c < n; ++c) start[c + 1] += start[c];
   const int kept = start[n];
   std::vector<int> u_row(kept), u_source(kept), cursor(start.begin(), start.end() - 1);
   for (int j = 0; j < n; ++j)
     for (int p = outer[j]; p < outer[j + 1]; ++p) {
-      const int row = inverse_[inner[p]], column = inverse_[j];
-      if (row < column) continue;
-      const int q = cursor[row]++;
-      u_row[q] = column;
+      if (inner[p] < j) continue;
+      const int a = inverse_[inner[p]], b = inverse_[j];
+      const int q = cursor[std::max(a, b)]++;
+      u_row[q] = std::min(a, b);
       u_source[q] = p;
     }
   std::vector<int> column_start(n + 1, 0);
@@ -197,15 +201,20 @@ bool SparseCholesky::carry_order(const Eigen::SparseMatrix<double>& A, const std
     const auto it = old_position.find(tags[k]);
     if (it != old_position.end()) key[k] = 2L * it->second;
   }
+  // A new row's kept neighbours, over A's lower triangle taken both ways (A may be stored whole
+  // or as that triangle).
   const int* outer = A.outerIndexPtr();
   const int* inner = A.innerIndexPtr();
-  for (int k = 0; k < n; ++k) {
-    if (key[k] >= 0) continue;
-    long last = -1;
-    for (int p = outer[k]; p < outer[k + 1]; ++p)
-      if (key[inner[p]] >= 0 && key[inner[p]] % 2 == 0) last = std::max(last, key[inner[p]]);
-    key[k] = last >= 0 ? last + 1 : 2L * old_n + 1;
-  }
+  std::vector<long> last(n, -1);
+  for (int j = 0; j < n; ++j)
+    for (int p = outer[j]; p < outer[j + 1]; ++p) {
+      const int i = inner[p];
+      if (i <= j) continue;
+      if (key[i] < 0 && key[j] >= 0) last[i] = std::max(last[i], key[j]);
+      if (key[j] < 0 && key[i] >= 0) last[j] = std::max(last[j], key[i]);
+    }
+  for (int k = 0; k < n; ++k)
+    if (key[k] < 0) key[k] = last[k] >= 0 ? last[k] + 1 : 2L * old_n + 1;
   std::vector<int> perm(n);
   for (int k = 0; k < n; ++k) perm[k] = k;
   std::stable_sort(perm.begin(), perm.end(), [&](int a, int b) { return key[a] < key[b]; });
@@ -278,7 +287,7 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& A, LinearSolve
   llt_.factorize(permuted_);
   ++timings.factorizations;
   timings.last_size = n;
-  timings.last_nonzeros = (A.nonZeros() + n) / 2;
+  timings.last_nonzeros = permuted_.nonZeros();
   return llt_.info() == Eigen::Success;
 }
 

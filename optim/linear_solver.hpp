@@ -96,7 +96,8 @@ class SparseCholesky {
   /// METIS is tried where AMD's factor has fl / nnz(L) at least this (see above).
   double nested_dissection_above = 1000;
 
-  /// Factorizes A (full symmetric storage, lower triangle read). False if not SPD. `tags`
+  /// Factorizes the symmetric A from its lower triangle (A stored whole or as that triangle:
+  /// only the entries on and below the diagonal are read). False if not SPD. `tags`
   /// (optional, one per row, unique) name A's rows across calls: when A's rows change (its size
   /// or its tags), the rows kept keep their place in the previous ordering and each new row goes
   /// right after its last-ordered kept neighbour, instead of a fresh ordering (which still

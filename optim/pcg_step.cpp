@@ -30,11 +30,14 @@ Eigen::VectorXd PcgStep::reduced_solve(const Eigen::VectorXd& rhs, long rows,
   settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(m));
   settings.max_iterations = max_iterations_;
   Eigen::VectorXd lambda = warm_start(rows);
-  const AmgPcgReport report = solve_amg_pcg(system_.S, schur_rhs(system_, rhs), lambda, settings);
+  const auto expanding = StopwatchClock::now();
+  const Eigen::SparseMatrix<double> whole = whole_schur_matrix(system_);  // hypre reads whole rows
+  timings.factorization_s += seconds_since(expanding);
+  const AmgPcgReport report = solve_amg_pcg(whole, schur_rhs(system_, rhs), lambda, settings);
   timings.factorization_s += report.setup_s;
   timings.solve_s += report.solve_s;
   timings.last_size = m;
-  timings.last_nonzeros = (system_.S.nonZeros() + m) / 2;
+  timings.last_nonzeros = system_.S.nonZeros();
   timings.cg_iterations += report.iterations;
   ++timings.cg_solves;
   if (!report.converged) ++timings.cg_unconverged;

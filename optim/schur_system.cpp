@@ -109,29 +109,30 @@ void build_incidence(const RowMatrix& RB, int size, int nodes, SchurPattern& pat
     }
 }
 
-/// S's structure (CSC, both triangles, the diagonal always present): rows k and l are coupled
-/// where they share a node. Columns are gathered unsorted and put in order by a
-/// transpose (S is symmetric: the transpose of its column lists is S, sorted), O(nnz).
+/// S's structure (CSC, its lower triangle, the diagonal first in each column): rows k and l are
+/// coupled where they share a node. The upper part of each column is gathered unsorted (the rows
+/// k < l sharing a node with row l: at each node those before l, its rows being ascending) and
+/// put in order by a transpose, which makes it the lower triangle (S is symmetric), O(nnz).
 void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
                        Eigen::SparseMatrix<double>& S) {
   const int m = static_cast<int>(RB.rows());
   const int* outer = RB.outerIndexPtr();
   const int* inner = RB.innerIndexPtr();
+  const int* node_row = pattern.node_row.data();
   // Every visit writes its row and advances the cursor only for a row new to column l: about
   // two visits in three repeat a row, unpredictably, and a branch there cost more than the
-  // write (the buffer holds all visits: the diagonal plus sum over row l's nodes of their
-  // rows).
+  // write (the buffer holds all visits: the diagonal plus, over row l's nodes, their rows
+  // below l).
   size_t visits = static_cast<size_t>(m);
   for (int l = 0; l < m; ++l)
     for (int q = outer[l]; q < outer[l + 1]; q += size) {
       const int node = inner[q] / size;
-      visits += static_cast<size_t>(pattern.node_start[node + 1] - pattern.node_start[node]);
+      for (int t = pattern.node_start[node]; node_row[t] < l; ++t) ++visits;
     }
   std::vector<int> marker(m, -1), start(m + 1, 0);
   // Kept across builds: grown, never cleared (every entry read is written first).
   std::vector<int>& rows = pattern.visits;
   if (rows.size() < visits) rows.resize(visits + visits / 4);
-  const int* node_row = pattern.node_row.data();
   int* out = rows.data();
   long count = 0;
   for (int l = 0; l < m; ++l) {
@@ -139,7 +140,7 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
     marker[l] = l;
     for (int q = outer[l]; q < outer[l + 1]; q += size) {
       const int node = inner[q] / size;
-      for (int t = pattern.node_start[node]; t < pattern.node_start[node + 1]; ++t) {
+      for (int t = pattern.node_start[node]; node_row[t] < l; ++t) {
         const int k = node_row[t];
         out[count] = k;
         count += marker[k] != l;
@@ -148,25 +149,18 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
     }
     start[l + 1] = static_cast<int>(count);
   }
-  const long nnz = count;
+  // Entry (k, l), k <= l, of the upper part becomes (l, k) of column k: columns are visited in
+  // ascending l, so each column of the lower triangle comes out sorted, its diagonal first.
+  std::vector<int> lower_start(m + 1, 0);
+  for (long p = 0; p < count; ++p) ++lower_start[rows[p] + 1];
+  for (int k = 0; k < m; ++k) lower_start[k + 1] += lower_start[k];
   S.resize(m, m);
-  S.resizeNonZeros(nnz);
-  std::copy(start.begin(), start.end(), S.outerIndexPtr());
-  std::vector<int> cursor(start.begin(), start.end() - 1);
+  S.resizeNonZeros(count);
+  std::copy(lower_start.begin(), lower_start.end(), S.outerIndexPtr());
+  std::vector<int> cursor(lower_start.begin(), lower_start.end() - 1);
   for (int l = 0; l < m; ++l)
     for (int p = start[l]; p < start[l + 1]; ++p) S.innerIndexPtr()[cursor[rows[p]]++] = l;
-  std::fill(S.valuePtr(), S.valuePtr() + nnz, 0.0);
-  // Sorted and symmetric: entry (k, l) is the next unvisited one of column k in column order.
-  pattern.mirror.resize(nnz);
-  pattern.diagonal.resize(m);
-  std::copy(start.begin(), start.end() - 1, cursor.begin());
-  const int* sorted = S.innerIndexPtr();
-  for (int l = 0; l < m; ++l)
-    for (int p = start[l]; p < start[l + 1]; ++p) {
-      const int k = sorted[p];
-      pattern.mirror[p] = cursor[k]++;
-      if (k == l) pattern.diagonal[l] = p;
-    }
+  std::fill(S.valuePtr(), S.valuePtr() + count, 0.0);
   pattern.position.assign(m, 0);
 }
 
@@ -224,10 +218,10 @@ void fill_rows(const StructuredHessian& h, SchurSystem& system) {
   }
 }
 
-/// S_kl = W^{-1}_kl + sum_c RB_k(c) R_l(c) on the fixed pattern: the lower triangle summed over
-/// the entries of row l (in column order: the same sums whatever other rows S carries), then
-/// mirrored. Rows of weight 0 get 1 on the diagonal. Size: the block size, or 0 for any
-/// (given at run time; the fixed sizes let the compiler unroll the block sums).
+/// S_kl = W^{-1}_kl + sum_c RB_k(c) R_l(c), k >= l, on the fixed pattern: column l summed over
+/// the entries of row l (in column order: the same sums whatever other rows S carries). Rows of
+/// weight 0 get 1 on the diagonal. Size: the block size, or 0 for any (given at run time; the
+/// fixed sizes let the compiler unroll the block sums).
 template <int Size>
 void fill_s(const StructuredHessian& h, SchurSystem& system) {
   SchurPattern& pattern = system.pattern;
@@ -271,11 +265,8 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
         s[position[rows[t]]] += sum;
       }
     }
-    s[pattern.diagonal[l]] += h.weights[l] > 0 ? 1.0 / h.weights[l] : 1.0;
+    s[s_outer[l]] += h.weights[l] > 0 ? 1.0 / h.weights[l] : 1.0;  // the diagonal comes first
   }
-  for (int l = 0; l < m; ++l)
-    for (int p = s_outer[l]; p < s_outer[l + 1]; ++p)
-      if (s_inner[p] > l) s[pattern.mirror[p]] = s[p];
 }
 
 }  // namespace
@@ -302,6 +293,10 @@ void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
     fill_rows<0>(h, system);
     fill_s<0>(h, system);
   }
+}
+
+Eigen::SparseMatrix<double> whole_schur_matrix(const SchurSystem& system) {
+  return system.S.selfadjointView<Eigen::Lower>();
 }
 
 Eigen::VectorXd schur_rhs(const SchurSystem& system, const Eigen::VectorXd& rhs) {

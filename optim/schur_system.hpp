@@ -15,8 +15,10 @@
 //
 // S is formed directly from the rows, S_kl = sum over shared nodes i of r_k,i^T B_i^{-1} r_l,i
 // (B^{-1} is block diagonal), without generic sparse products: the pattern (S, the node-to-row
-// incidence, the transpose map) is built only when the structure of R changes, and the
-// values are refilled in place, so that the Cholesky's symbolic analysis is reused.
+// incidence) is built only when the structure of R changes, and the values are refilled in
+// place, so that the Cholesky's symbolic analysis is reused. S is stored as its lower triangle
+// (what CHOLMOD reads; the pcg path expands it for hypre): half the entries to form, permute and
+// compare.
 
 #include <Eigen/Sparse>
 #include <vector>
@@ -32,8 +34,6 @@ struct SchurPattern {
   std::vector<int> node_start;             // incidence: rows touching node i, ascending,
   std::vector<int> node_row, node_offset;  // with the offset of node i's block in RB's row
   std::vector<int> block_of_entry;         // per entry of R: its node block's position in RB
-  std::vector<int> mirror;                 // position of the transposed entry of each entry of S
-  std::vector<int> diagonal;               // position of S_kk
   std::vector<int> position;               // scratch, m
   std::vector<int> visits;                 // scratch: the rows gathered per column of S
   bool valid = false;
@@ -46,7 +46,7 @@ struct SchurSystem {
   Eigen::SparseMatrix<double> B_inverse;            // n by n, block diagonal
   Eigen::SparseMatrix<double, Eigen::RowMajor> RB;  // R_a B^{-1}, m by n (whole node blocks)
   Eigen::SparseMatrix<double, Eigen::RowMajor> Ra;  // R_a, m by n
-  Eigen::SparseMatrix<double> S;                    // m by m, both triangles
+  Eigen::SparseMatrix<double> S;                    // m by m, lower triangle (diagonal first)
   SchurPattern pattern;
   int pattern_builds = 0;  // how often the pattern changed
 
@@ -57,6 +57,9 @@ struct SchurSystem {
 /// extra part), reusing the pattern of the previous call when R's structure is unchanged.
 /// With no row, S is empty and only B_inverse is set.
 void form_schur_system(const StructuredHessian& hessian, SchurSystem& system);
+
+/// S in full symmetric storage (both triangles), for consumers that read whole rows (hypre).
+Eigen::SparseMatrix<double> whole_schur_matrix(const SchurSystem& system);
 
 /// The right-hand side of the reduced system, R_a B^{-1} rhs.
 Eigen::VectorXd schur_rhs(const SchurSystem& system, const Eigen::VectorXd& rhs);

@@ -228,7 +228,7 @@ void check_pcg_against_schur(double bulk_modulus, double dt) {
     ASSERT_EQ(lambda.size(), h.rows.rows());
     Eigen::VectorXd active_lambda(m);
     for (int k = 0; k < m; ++k) active_lambda[k] = lambda[system.active[k]];
-    const double residual = (system.S * active_lambda - b).norm();
+    const double residual = (whole_schur_matrix(system) * active_lambda - b).norm();
     const double step_difference =
         (p - p_schur).lpNorm<Eigen::Infinity>() / p_schur.lpNorm<Eigen::Infinity>();
     if (verbose())
@@ -281,6 +281,7 @@ TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
   const int m = system.size();
   ASSERT_GT(m, 1000);
   const Eigen::VectorXd b = schur_rhs(system, rhs);
+  const Eigen::SparseMatrix<double> S = whole_schur_matrix(system);
   int iterations[2];
   double coarse_ratio[2];
   for (const int levels : {0, 1}) {
@@ -288,7 +289,7 @@ TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
     settings.absolute_tolerance = 1e-10 * std::sqrt(m);
     settings.aggressive_levels = levels;
     Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
-    const AmgPcgReport report = solve_amg_pcg(system.S, b, lambda, settings);
+    const AmgPcgReport report = solve_amg_pcg(S, b, lambda, settings);
     iterations[levels] = report.iterations;
     ASSERT_GE(report.level_rows.size(), 2u);
     EXPECT_EQ(report.level_rows[0], m);
@@ -302,7 +303,7 @@ TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
                   levels, m, report.level_rows.size(), coarse_ratio[levels], report.iterations,
                   report.residual_norm, b.norm(), difference);
     EXPECT_TRUE(report.converged);
-    EXPECT_LE((system.S * lambda - b).norm(), settings.absolute_tolerance);
+    EXPECT_LE((S * lambda - b).norm(), settings.absolute_tolerance);
     EXPECT_LT(difference, 1e-7);
   }
   EXPECT_LT(coarse_ratio[1], 0.6 * coarse_ratio[0]);
@@ -311,7 +312,7 @@ TYPED_TEST(Newton, AggressiveCoarseningGivesTheCholmodStep) {
   negative.absolute_tolerance = 1.0;
   negative.aggressive_levels = -1;
   Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
-  EXPECT_THROW(solve_amg_pcg(system.S, b, lambda, negative), std::invalid_argument);
+  EXPECT_THROW(solve_amg_pcg(S, b, lambda, negative), std::invalid_argument);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <random>
 #include <string>
 #include <vector>
@@ -23,6 +24,21 @@
 
 namespace ipsph {
 namespace {
+
+/// S is stored as its lower triangle, each column sorted with its diagonal first.
+void expect_lower_triangle(const Eigen::SparseMatrix<double>& S) {
+  for (int l = 0; l < S.cols(); ++l) {
+    const int first = S.outerIndexPtr()[l], end = S.outerIndexPtr()[l + 1];
+    ASSERT_LT(first, end) << "column " << l << " has no diagonal";
+    EXPECT_EQ(S.innerIndexPtr()[first], l) << "column " << l << " does not start at its diagonal";
+    for (int p = first + 1; p < end; ++p) EXPECT_GT(S.innerIndexPtr()[p], S.innerIndexPtr()[p - 1]);
+  }
+}
+
+/// Entry (k, l) of the symmetric S stored as its lower triangle.
+double lower_entry(const Eigen::SparseMatrix<double>& S, int k, int l) {
+  return S.coeff(std::max(k, l), std::min(k, l));
+}
 
 template <class T>
 class Schur : public testing_support::SingleThreadTest {};
@@ -104,9 +120,9 @@ TYPED_TEST(Schur, MatchesTheSparseProducts) {
   const Eigen::MatrixXd R = Eigen::MatrixXd(h.rows);
   Eigen::MatrixXd S = R * Binv * R.transpose();
   S.diagonal() += h.weights.cwiseInverse();
-  const Eigen::MatrixXd formed = Eigen::MatrixXd(system.S);
+  expect_lower_triangle(system.S);
+  const Eigen::MatrixXd formed = Eigen::MatrixXd(whole_schur_matrix(system));
   EXPECT_LT((formed - S).lpNorm<Eigen::Infinity>(), 1e-13 * S.lpNorm<Eigen::Infinity>());
-  EXPECT_EQ((formed - formed.transpose()).lpNorm<Eigen::Infinity>(), 0.0);  // exactly symmetric
   EXPECT_LT((Eigen::MatrixXd(system.RB) - R * Binv).lpNorm<Eigen::Infinity>(),
             1e-13 * (R * Binv).lpNorm<Eigen::Infinity>());
 }
@@ -129,7 +145,7 @@ TYPED_TEST(Schur, StepFixedPatternGivesTheFreshValues) {
     for (Eigen::SparseMatrix<double>::InnerIterator it(fixed.S, l); it; ++it) {
       const int k = static_cast<int>(it.row());
       if (fresh_of[k] >= 0 && fresh_of[l] >= 0) {
-        EXPECT_EQ(it.value(), fresh.S.coeff(fresh_of[k], fresh_of[l])) << k << " " << l;
+        EXPECT_EQ(it.value(), lower_entry(fresh.S, fresh_of[k], fresh_of[l])) << k << " " << l;
       } else {
         EXPECT_EQ(it.value(), k == l ? 1.0 : 0.0) << "an identity row's couplings are zeros";
       }
@@ -138,7 +154,7 @@ TYPED_TEST(Schur, StepFixedPatternGivesTheFreshValues) {
   // Every entry of the fresh S is in the fixed pattern.
   for (int l = 0; l < m; ++l)
     for (Eigen::SparseMatrix<double>::InnerIterator it(fresh.S, l); it; ++it)
-      EXPECT_EQ(fixed.S.coeff(padded_of[it.row()], padded_of[l]), it.value());
+      EXPECT_EQ(lower_entry(fixed.S, padded_of[it.row()], padded_of[l]), it.value());
 
   // The steps agree; the identity rows' multipliers are exactly 0.
   SchurCholeskyStep a, b;
@@ -312,9 +328,9 @@ TEST(SchurBlockSizes, MatchTheSparseProductsAtAnyBlockSize) {
     const Eigen::MatrixXd dense = Eigen::MatrixXd(R);
     Eigen::MatrixXd S = dense * Binv * dense.transpose();
     S.diagonal() += h.weights.cwiseInverse();
-    const Eigen::MatrixXd formed = Eigen::MatrixXd(system.S);
+    expect_lower_triangle(system.S);
+    const Eigen::MatrixXd formed = Eigen::MatrixXd(whole_schur_matrix(system));
     EXPECT_LT((formed - S).lpNorm<Eigen::Infinity>(), 1e-13 * S.lpNorm<Eigen::Infinity>());
-    EXPECT_EQ((formed - formed.transpose()).lpNorm<Eigen::Infinity>(), 0.0);
   }
 }
 

@@ -5,12 +5,14 @@
 // too (across time steps the rows change, not always their count), and an ordering restored
 // into a fresh solver (a resumed run) factorizes bit for bit as the solver it came from. A
 // fresh ordering of a large 3D factor is METIS's nested dissection, where it takes fewer flops
-// than AMD's; a small 2D one stays AMD's.
+// than AMD's; a small 2D one stays AMD's. A matrix given as its lower triangle alone (the Schur
+// step's S) is ordered, carried and factorized as the whole one.
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Sparse>
 #include <limits>
+#include <map>
 #include <random>
 #include <vector>
 
@@ -79,6 +81,73 @@ TEST(SparseCholesky, TagsCarryTheOrderingAcrossAChangeOfSize) {
   ASSERT_TRUE(cholesky.factorize(A1, timings, &cloud.first));
   expect_solves(cholesky, A1);
   EXPECT_EQ(timings.orderings + timings.carried_orderings, 3);
+}
+
+/// The carried ordering's contract, checked on the whole matrix A: a new row (a tag the previous
+/// ordering lacks) comes right after its kept neighbour of the latest old position, before the
+/// kept row that followed that one. Returns how many new rows it checked.
+int expect_new_rows_after_their_last_neighbour(const Eigen::SparseMatrix<double>& A,
+                                                const std::vector<int>& tags,
+                                                const CholeskyOrdering& before,
+                                                const std::vector<int>& position) {
+  std::map<int, int> old_position;  // tag -> position in the previous ordering
+  for (size_t k = 0; k < before.tags.size(); ++k) old_position[before.tags[k]] = before.inverse[k];
+  std::map<int, int> row_at_old;    // old position -> row of A (kept rows only)
+  for (int k = 0; k < A.rows(); ++k)
+    if (old_position.count(tags[k])) row_at_old[old_position[tags[k]]] = k;
+  int checked = 0;
+  for (int k = 0; k < A.rows(); ++k) {
+    if (old_position.count(tags[k])) continue;
+    int last = -1;  // the kept neighbour of the latest old position
+    for (Eigen::SparseMatrix<double>::InnerIterator it(A, k); it; ++it) {
+      const int j = static_cast<int>(it.row());
+      if (j != k && old_position.count(tags[j]) && (last < 0 || old_position[tags[j]] > old_position[tags[last]]))
+        last = j;
+    }
+    if (last < 0) continue;
+    EXPECT_GT(position[k], position[last]) << "new row " << k;
+    const auto next = row_at_old.upper_bound(old_position[tags[last]]);
+    if (next != row_at_old.end()) {
+      EXPECT_LT(position[k], position[next->second]) << "new row " << k;
+    }
+    ++checked;
+  }
+  return checked;
+}
+
+TEST(SparseCholesky, ItsLowerTriangleAloneFactorizesAsTheWholeMatrix) {
+  // The Schur step hands over S's lower triangle only: the fresh ordering, the carried one
+  // (a new row goes after its last-ordered kept neighbour, whichever triangle holds the
+  // coupling) and the solves must be those of the whole matrix, bit for bit.
+  const Cloud cloud = make_cloud();
+  std::vector<int> ascending(400);  // all points, in ascending order this time
+  for (int i = 0; i < 400; ++i) ascending[i] = i;
+  // Fresh, carried to the new rows in descending order, back, and carried in ascending order.
+  const std::vector<const std::vector<int>*> rounds{&cloud.first, &cloud.second, &cloud.first, &ascending};
+  SparseCholesky whole, lower;
+  LinearSolveTimings whole_timings, lower_timings;
+  for (size_t round = 0; round < rounds.size(); ++round) {
+    const std::vector<int>& tags = *rounds[round];
+    const Eigen::SparseMatrix<double> A = cloud_matrix(cloud.points, tags, 0.08);
+    const Eigen::SparseMatrix<double> L = A.triangularView<Eigen::Lower>();
+    ASSERT_LT(L.nonZeros(), A.nonZeros());
+    const CholeskyOrdering before = lower.ordering();
+    ASSERT_TRUE(whole.factorize(A, whole_timings, &tags));
+    ASSERT_TRUE(lower.factorize(L, lower_timings, &tags));
+    const std::vector<int>& position = lower.ordering().inverse;
+    EXPECT_EQ(position, whole.ordering().inverse) << "round " << round;
+    const int checked = round > 0 ? expect_new_rows_after_their_last_neighbour(A, tags, before, position) : 0;
+    if (round % 2 == 1) {
+      EXPECT_GT(checked, 10) << "round " << round << " has new rows to place";
+    }
+    const Eigen::VectorXd rhs = Eigen::VectorXd::LinSpaced(A.rows(), 1.0, 2.0);
+    const Eigen::VectorXd x = lower.solve(rhs);
+    EXPECT_EQ(x, whole.solve(rhs)) << "round " << round;
+    EXPECT_LT((A * x - rhs).norm(), 1e-10 * rhs.norm());
+    EXPECT_EQ(lower_timings.last_nonzeros, L.nonZeros());
+  }
+  EXPECT_EQ(lower_timings.carried_orderings, 3);
+  EXPECT_EQ(lower_timings.orderings, whole_timings.orderings);
 }
 
 TEST(SparseCholesky, OtherRowsOfTheSameCountAreCarriedByTheirTags) {
