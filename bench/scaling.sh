@@ -13,6 +13,8 @@
 #   --steps N       IP steps per run (default 4); WCSPH and DFSPH cover the same simulated time
 #   --threads N     ipsph --threads (default 1: ipsph's own default follows the machine's
 #                   load, which would mix thread counts across the rows of one table)
+#   --dims "D ..."  only these dimensions (default "2 3")
+#   --sizes "N ..." these particle counts instead of the mode's, in every dimension run
 #
 # Every size is the scene file refined by `--set particle_spacing=s` (the override `ipsph
 # compare --resolutions` uses, scenes/refine.hpp), s = a (2 / N)^(1/d) for N particles in the
@@ -27,7 +29,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
-quick=0 limit="" steps=4 threads=1 out="" csv="" plot=""
+quick=0 limit="" steps=4 threads=1 out="" csv="" plot="" dims="2 3" sizes=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --quick) quick=1 ;;
@@ -37,7 +39,9 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift ;;
     --csv) csv=$2; shift ;;
     --plot) plot=$2; shift ;;
-    -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
+    --dims) dims=$2; shift ;;
+    --sizes) sizes=$2; shift ;;
+    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
     *) echo "scaling.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -107,9 +111,10 @@ run_one() {
 }
 
 started=$(date +%s)
-for dim in 2 3; do
-  sizes=$sizes_2d; [ $dim = 3 ] && sizes=$sizes_3d
-  for target in $sizes; do
+for dim in $dims; do
+  these=$sizes_2d; [ $dim = 3 ] && these=$sizes_3d
+  [ -n "$sizes" ] && these=$sizes
+  for target in $these; do
     # WCSPH first: the IP rows' step ratio is taken against it.
     run_one $dim "$target" wcsph ""
     run_one $dim "$target" dfsph ""
