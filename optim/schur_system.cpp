@@ -164,6 +164,22 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
   pattern.position.assign(m, 0);
 }
 
+/// Whether every node a row of R touches has all `size` of its entries in that row (then R and
+/// R B^{-1} have the same structure, block for block).
+bool whole_node_blocks(const RowMatrix& R, int size) {
+  const int* inner = R.innerIndexPtr();
+  const long nonzeros = R.nonZeros();
+  for (int k = 0; k < R.rows(); ++k) {
+    const int end = R.outerIndexPtr()[k + 1];
+    for (int p = R.outerIndexPtr()[k]; p < end; p += size) {
+      if (inner[p] % size != 0 || p + size > end || p + size > nonzeros) return false;
+      for (int d = 1; d < size; ++d)
+        if (inner[p + d] != inner[p] + d) return false;
+    }
+  }
+  return true;
+}
+
 void build_pattern(const StructuredHessian& h, SchurSystem& system) {
   SchurPattern& pattern = system.pattern;
   const RowMatrix& R = h.rows;
@@ -172,6 +188,7 @@ void build_pattern(const StructuredHessian& h, SchurSystem& system) {
   pattern.rows_inner.assign(R.innerIndexPtr(), R.innerIndexPtr() + R.nonZeros());
   pattern.block_size = h.block_size;
   system.Ra = R;
+  pattern.whole_blocks = whole_node_blocks(R, h.block_size);
   build_rb_structure(R, h.block_size, system.RB, pattern.block_of_entry);
   build_incidence(system.RB, h.block_size, h.nodes(), pattern);
   build_s_structure(system.RB, h.block_size, pattern, system.S);
@@ -203,6 +220,25 @@ void fill_rows(const StructuredHessian& h, SchurSystem& system) {
   double* ra = system.Ra.valuePtr();
   double* rb = system.RB.valuePtr();
   const double* binv = system.B_inverse.valuePtr();  // column c: B^{-1}(base .. base + size, c)
+  if (Size > 0 && system.pattern.whole_blocks) {
+    // Every block of RB is one block of R: written once, in the order of the sums below (from
+    // 0, entry by entry), without zeroing RB first.
+    for (int k = 0; k < m; ++k) {
+      const bool carried = h.weights[k] > 0;
+      for (int p = outer[k]; p < outer[k + 1]; p += Size) {
+        double v[Size > 0 ? Size : 1];
+        for (int d = 0; d < Size; ++d) ra[p + d] = v[d] = carried ? r[p + d] : 0.0;
+        const double* column = binv + static_cast<long>(inner[p]) * Size;  // Size columns
+        double* block = rb + block_of_entry[p];
+        for (int c = 0; c < Size; ++c) {
+          double sum = 0.0;
+          for (int d = 0; d < Size; ++d) sum += column[d * Size + c] * v[d];
+          block[c] = sum;
+        }
+      }
+    }
+    return;
+  }
   std::fill(rb, rb + system.RB.nonZeros(), 0.0);
   for (int k = 0; k < m; ++k) {
     const bool carried = h.weights[k] > 0;
@@ -248,11 +284,18 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
     // one pass over the rows sharing the node adds the whole block's sum r_l,i . RB_k,i.
     for (int e = outer[l]; e < outer[l + 1];) {
       const int node = inner[e] / size;
-      std::fill(v.begin(), v.end(), 0.0);
       bool any = false;
-      for (; e < outer[l + 1] && inner[e] / size == node; ++e) {
-        v[inner[e] % size] = ra[e];
-        any = any || ra[e] != 0.0;
+      if (Size > 0 && pattern.whole_blocks) {
+        for (int d = 0; d < size; ++d, ++e) {
+          v[d] = ra[e];
+          any = any || ra[e] != 0.0;
+        }
+      } else {
+        std::fill(v.begin(), v.end(), 0.0);
+        for (; e < outer[l + 1] && inner[e] / size == node; ++e) {
+          v[inner[e] % size] = ra[e];
+          any = any || ra[e] != 0.0;
+        }
       }
       int t = next_at_node[node]++;
       assert(rows[t] == l);

@@ -31,6 +31,7 @@ namespace ipsph {
 struct SchurPattern {
   std::vector<int> rows_outer, rows_inner;  // the structure of R it was built for
   int block_size = 0;
+  bool whole_blocks = false;               // every node block of R complete (see fill_rows)
   std::vector<int> node_start;             // incidence: rows touching node i, ascending,
   std::vector<int> node_row, node_offset;  // with the offset of node i's block in RB's row
   std::vector<int> block_of_entry;         // per entry of R: its node block's position in RB

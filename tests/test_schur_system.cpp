@@ -112,6 +112,7 @@ TYPED_TEST(Schur, MatchesTheSparseProducts) {
   SchurSystem system;
   form_schur_system(h, system);
   ASSERT_EQ(system.size(), h.rows.rows());
+  EXPECT_TRUE(system.pattern.whole_blocks) << "the potential's rows hold whole node blocks";
   // The reference: generic products on dense copies.
   Eigen::MatrixXd Binv = Eigen::MatrixXd::Zero(h.size(), h.size());
   for (int i = 0; i < h.nodes(); ++i)
@@ -297,14 +298,16 @@ TYPED_TEST(Schur, RefillReusesThePattern) {
   EXPECT_EQ(timings.analyses, 1);
 }
 
-// The block sizes the IP potential does not use take the run-time path of the formation
-// (block size 1, and 4 with its general block inverse). Rows touch only some components of
-// a node, so a node's block in R is not always full.
+// Every path of the formation: the block sizes the IP potential does not use take the run-time
+// path (block size 1, and 4 with its general block inverse), 2 and 3 the fixed-size one; rows
+// that touch only some components of a node (a node's block in R not always full) take the
+// general fill, rows with whole node blocks (as the potential's) the direct one.
 TEST(SchurBlockSizes, MatchTheSparseProductsAtAnyBlockSize) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  for (int size : {1, 4}) {
-    SCOPED_TRACE("block size " + std::to_string(size));
+  for (int size : {1, 2, 3, 4})
+  for (bool whole : {false, true}) {
+    SCOPED_TRACE("block size " + std::to_string(size) + (whole ? ", whole blocks" : ", partial blocks"));
     const int nodes = 30, n = size * nodes, m = 12;
     StructuredHessian h;
     h.reset(size, nodes);
@@ -314,14 +317,18 @@ TEST(SchurBlockSizes, MatchTheSparseProductsAtAnyBlockSize) {
     }
     std::vector<Eigen::Triplet<double>> entries;
     for (int k = 0; k < m; ++k)
-      for (int c = 0; c < n; ++c)
-        if (u(rng) > 0.6) entries.emplace_back(k, c, u(rng));
+      for (int i = 0; i < nodes; ++i) {
+        const bool node_in = whole && u(rng) > 0.4;
+        for (int d = 0; d < size; ++d)
+          if (whole ? node_in : u(rng) > 0.6) entries.emplace_back(k, size * i + d, u(rng));
+      }
     Eigen::SparseMatrix<double, Eigen::RowMajor> R(m, n);
     R.setFromTriplets(entries.begin(), entries.end());
     h.rows = R;
     h.weights = Eigen::VectorXd::NullaryExpr(m, [&] { return 2.0 + u(rng); });
     SchurSystem system;
     form_schur_system(h, system);
+    EXPECT_EQ(system.pattern.whole_blocks, whole || size == 1);
     Eigen::MatrixXd Binv = Eigen::MatrixXd::Zero(n, n);
     for (int i = 0; i < nodes; ++i)
       Binv.block(size * i, size * i, size, size) = h.blocks.middleCols(size * i, size).inverse();
