@@ -1,5 +1,7 @@
 #include "app/run.hpp"
 
+#include <dlfcn.h>
+
 #include <omp.h>
 #include <unistd.h>
 
@@ -30,7 +32,18 @@
 namespace ipsph {
 
 std::string loaded_blas() {
-  // The BLAS is chosen at load time (Debian's libblas.so.3 alternative): report the file.
+  // The BLAS is chosen at load time (Debian's libblas.so.3 alternative, or a preloaded one):
+  // report the file that CHOLMOD's dgemm_ binds to, the first definition in the global scope.
+  // Several BLAS files can be mapped at once (OpenBLAS is also linked for its thread control),
+  // so the first mapped one is not necessarily it.
+  if (void* symbol = dlsym(RTLD_DEFAULT, "dgemm_")) {
+    Dl_info info{};
+    if (dladdr(symbol, &info) != 0 && info.dli_fname != nullptr && info.dli_fname[0] != '\0') {
+      std::error_code ec;
+      const auto real = std::filesystem::canonical(info.dli_fname, ec);
+      return ec ? std::string(info.dli_fname) : real.string();
+    }
+  }
   std::ifstream maps("/proc/self/maps");
   std::string line;
   while (std::getline(maps, line)) {

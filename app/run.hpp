@@ -66,7 +66,8 @@ struct PreparedRun {
 PreparedRun prepare_run(const RunOptions& options);
 RunOutcome run_prepared(const PreparedRun& run);
 
-/// Name of the BLAS library this process loaded (read from /proc/self/maps).
+/// The BLAS library whose dgemm_ this process calls (the file that defines it first in the
+/// global scope; else the first BLAS file mapped, from /proc/self/maps).
 std::string loaded_blas();
 
 }  // namespace ipsph

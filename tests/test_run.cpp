@@ -2,6 +2,8 @@
 // run changes nothing but the order (ids follow the particles).
 #include <gtest/gtest.h>
 
+#include <dlfcn.h>
+
 #include "app/compare.hpp"
 #include "app/run.hpp"
 #include "app/vtu.hpp"
@@ -56,6 +58,19 @@ namespace {
 
 // blocks[i].spacing: a finer lattice than the scene's with the scene's particle mass starts
 // the block compressed, rho / rho0 = (s / s_block)^d (1.2 here in 2D, up to the SPH sum).
+// summary.json's "blas" names the library CHOLMOD's BLAS calls bind to: a mapped file that
+// defines dgemm_, and the one whose dgemm_ the global lookup finds.
+TEST(RunBlas, TheReportedBlasDefinesTheDgemmThatIsCalled) {
+  const std::string blas = loaded_blas();
+  ASSERT_NE(blas, "unknown");
+  void* handle = dlopen(blas.c_str(), RTLD_NOW | RTLD_NOLOAD);
+  ASSERT_NE(handle, nullptr) << blas << " is not loaded in this process";
+  void* own = dlsym(handle, "dgemm_");
+  EXPECT_NE(own, nullptr) << blas << " has no dgemm_";
+  EXPECT_EQ(own, dlsym(RTLD_DEFAULT, "dgemm_")) << blas << " is not the dgemm_ that is called";
+  dlclose(handle);
+}
+
 TEST(RunBlocks, AFinerBlockSpacingStartsTheBlockCompressed) {
   testing_support::TempFolder folder;
   RunOptions options;
