@@ -3,7 +3,10 @@
 # path), WCSPH and DFSPH on the dam-break family at real water (docs/performance.md, "Scaling").
 #
 # Usage: bash bench/scaling.sh [--quick] [--time-limit S] [--steps N] [--threads N]
+#                              [--dims "D ..."] [--sizes "N ..."]
 #                              [--out DIR] [--csv FILE] [--plot FILE]
+#   (--csv alone puts the plot beside it, FILE's .csv made .png; --dims or --sizes without
+#   --csv write bench/results/scaling_subset.{csv,png}, never the full table's files)
 #   full:    2D 10^3 ... 10^6 particles, 3D 10^3 ... 10^5 (hours; the per-run limit caps each)
 #   --quick: 2D 10^3, 10^4 and 3D 10^3 (under 3 minutes)
 #   --time-limit S  wall seconds per run (default 900, quick 60): a run past it stops as
@@ -41,11 +44,17 @@ while [ $# -gt 0 ]; do
     --plot) plot=$2; shift ;;
     --dims) dims=$2; shift ;;
     --sizes) sizes=$2; shift ;;
-    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,31p' "$0"; exit 0 ;;
     *) echo "scaling.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
 done
+# A CSV of one's own gets its plot beside it; a subset never overwrites the full table's files.
+if [ -n "$csv" ] && [ -z "$plot" ]; then plot="${csv%.csv}.png"; fi
+if { [ "$dims" != "2 3" ] || [ -n "$sizes" ]; } && [ -z "$csv" ]; then
+  csv=bench/results/scaling_subset.csv; plot=${plot:-bench/results/scaling_subset.png}
+  out=${out:-out/scaling_subset}
+fi
 if [ $quick = 1 ]; then
   sizes_2d="1000 10000"; sizes_3d="1000"
   limit=${limit:-60}; out=${out:-out/scaling_quick}

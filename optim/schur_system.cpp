@@ -122,7 +122,7 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
   // Every visit writes its row and advances the cursor only for a row new to column l: about
   // two visits in three repeat a row, unpredictably, and a branch there cost more than the
   // write (the buffer holds all visits: the diagonal plus, over row l's nodes, their rows
-  // below l).
+  // k < l).
   size_t visits = static_cast<size_t>(m);
   for (int l = 0; l < m; ++l)
     for (int q = outer[l]; q < outer[l + 1]; q += size) {

@@ -299,9 +299,10 @@ TYPED_TEST(Schur, RefillReusesThePattern) {
 }
 
 // Every path of the formation: the block sizes the IP potential does not use take the run-time
-// path (block size 1, and 4 with its general block inverse), 2 and 3 the fixed-size one; rows
-// that touch only some components of a node (a node's block in R not always full) take the
-// general fill, rows with whole node blocks (as the potential's) the direct one.
+// path (block size 1, and 4 with its general block inverse) and the general fill; 2 and 3 the
+// fixed-size one, where rows with whole node blocks (as the potential's) take the direct fill
+// and rows that touch only some components of a node (a node's block in R not always full) the
+// general one.
 TEST(SchurBlockSizes, MatchTheSparseProductsAtAnyBlockSize) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -338,6 +339,52 @@ TEST(SchurBlockSizes, MatchTheSparseProductsAtAnyBlockSize) {
     expect_lower_triangle(system.S);
     const Eigen::MatrixXd formed = Eigen::MatrixXd(whole_schur_matrix(system));
     EXPECT_LT((formed - S).lpNorm<Eigen::Infinity>(), 1e-13 * S.lpNorm<Eigen::Infinity>());
+  }
+}
+
+// The direct fill (whole node blocks) is the general one, bit for bit: the same rows, once alone
+// (direct) and once with one more row holding a partial block (which sends every row down the
+// general fill), give the same entries of S and of R B^-1 on the rows they share.
+TEST(SchurBlockSizes, TheDirectFillIsTheGeneralOneBitForBit) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int size : {2, 3}) {
+    SCOPED_TRACE("block size " + std::to_string(size));
+    const int nodes = 40, n = size * nodes, m = 15;
+    StructuredHessian whole, partial;
+    whole.reset(size, nodes);
+    for (int i = 0; i < nodes; ++i) {
+      const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(size, size, [&] { return u(rng); });
+      whole.blocks.middleCols(size * i, size) = a * a.transpose() + Eigen::MatrixXd::Identity(size, size);
+    }
+    partial = whole;
+    std::vector<Eigen::Triplet<double>> entries;
+    for (int k = 0; k < m; ++k)
+      for (int i = 0; i < nodes; ++i)
+        if (u(rng) > 0.3)
+          for (int d = 0; d < size; ++d) entries.emplace_back(k, size * i + d, u(rng));
+    Eigen::SparseMatrix<double, Eigen::RowMajor> R(m, n), Rp(m + 1, n);
+    R.setFromTriplets(entries.begin(), entries.end());
+    entries.emplace_back(m, size * 7, 0.5);  // the extra row: one component of node 7 only
+    Rp.setFromTriplets(entries.begin(), entries.end());
+    whole.rows = R;
+    partial.rows = Rp;
+    whole.weights = Eigen::VectorXd::NullaryExpr(m, [&] { return 2.0 + u(rng); });
+    whole.weights[3] = 0;  // a row of weight 0 too
+    partial.weights.resize(m + 1);
+    partial.weights << whole.weights, 1.5;
+    SchurSystem direct, general;
+    form_schur_system(whole, direct);
+    form_schur_system(partial, general);
+    ASSERT_TRUE(direct.pattern.whole_blocks);
+    ASSERT_FALSE(general.pattern.whole_blocks);
+    int compared = 0;
+    for (int l = 0; l < m; ++l)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(direct.S, l); it; ++it, ++compared)
+        EXPECT_EQ(it.value(), lower_entry(general.S, static_cast<int>(it.row()), l)) << it.row() << " " << l;
+    EXPECT_GT(compared, 3 * m);
+    const Eigen::MatrixXd rb = Eigen::MatrixXd(direct.RB), rb_general = Eigen::MatrixXd(general.RB);
+    EXPECT_EQ(rb, rb_general.topRows(m));
   }
 }
 
