@@ -31,6 +31,15 @@
 
 namespace ipsph {
 
+namespace {
+/// The file behind `path`, symbolic links resolved where that works.
+std::string real_file(const std::filesystem::path& path) {
+  std::error_code ec;
+  const auto real = std::filesystem::canonical(path, ec);
+  return ec ? path.string() : real.string();
+}
+}  // namespace
+
 std::string loaded_blas() {
   // The BLAS is chosen at load time (Debian's libblas.so.3 alternative, or a preloaded one):
   // report the file that CHOLMOD's dgemm_ binds to, the first definition in the global scope.
@@ -38,11 +47,8 @@ std::string loaded_blas() {
   // so the first mapped one is not necessarily it.
   if (void* symbol = dlsym(RTLD_DEFAULT, "dgemm_")) {
     Dl_info info{};
-    if (dladdr(symbol, &info) != 0 && info.dli_fname != nullptr && info.dli_fname[0] != '\0') {
-      std::error_code ec;
-      const auto real = std::filesystem::canonical(info.dli_fname, ec);
-      return ec ? std::string(info.dli_fname) : real.string();
-    }
+    if (dladdr(symbol, &info) != 0 && info.dli_fname != nullptr && info.dli_fname[0] != '\0')
+      return real_file(info.dli_fname);
   }
   std::ifstream maps("/proc/self/maps");
   std::string line;
@@ -51,11 +57,8 @@ std::string loaded_blas() {
     if (slash == std::string::npos) continue;
     const std::filesystem::path path = line.substr(slash);
     const std::string file = path.filename().string();
-    if (file.find("blas") != std::string::npos || file.find("mkl") != std::string::npos) {
-      std::error_code ec;
-      const auto real = std::filesystem::canonical(path, ec);
-      return ec ? path.string() : real.string();
-    }
+    if (file.find("blas") != std::string::npos || file.find("mkl") != std::string::npos)
+      return real_file(path);
   }
   return "unknown";
 }

@@ -168,11 +168,10 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
 /// R B^{-1} have the same structure, block for block).
 bool whole_node_blocks(const RowMatrix& R, int size) {
   const int* inner = R.innerIndexPtr();
-  const long nonzeros = R.nonZeros();
   for (int k = 0; k < R.rows(); ++k) {
     const int end = R.outerIndexPtr()[k + 1];
     for (int p = R.outerIndexPtr()[k]; p < end; p += size) {
-      if (inner[p] % size != 0 || p + size > end || p + size > nonzeros) return false;
+      if (inner[p] % size != 0 || p + size > end) return false;
       for (int d = 1; d < size; ++d)
         if (inner[p + d] != inner[p] + d) return false;
     }

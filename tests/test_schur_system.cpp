@@ -298,6 +298,16 @@ TYPED_TEST(Schur, RefillReusesThePattern) {
   EXPECT_EQ(timings.analyses, 1);
 }
 
+/// Random SPD node blocks (a a^T + I, entries of a uniform in [-1, 1]) for h's nodes.
+void random_spd_blocks(StructuredHessian& h, std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int size = h.block_size;
+  for (int i = 0; i < h.nodes(); ++i) {
+    const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(size, size, [&] { return u(rng); });
+    h.blocks.middleCols(size * i, size) = a * a.transpose() + Eigen::MatrixXd::Identity(size, size);
+  }
+}
+
 // Every path of the formation: the block sizes the IP potential does not use take the run-time
 // path (block size 1, and 4 with its general block inverse) and the general fill; 2 and 3 the
 // fixed-size one, where rows with whole node blocks (as the potential's) take the direct fill
@@ -312,10 +322,7 @@ TEST(SchurBlockSizes, MatchTheSparseProductsAtAnyBlockSize) {
     const int nodes = 30, n = size * nodes, m = 12;
     StructuredHessian h;
     h.reset(size, nodes);
-    for (int i = 0; i < nodes; ++i) {
-      const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(size, size, [&] { return u(rng); });
-      h.blocks.middleCols(size * i, size) = a * a.transpose() + Eigen::MatrixXd::Identity(size, size);
-    }
+    random_spd_blocks(h, rng);
     std::vector<Eigen::Triplet<double>> entries;
     for (int k = 0; k < m; ++k)
       for (int i = 0; i < nodes; ++i) {
@@ -353,10 +360,7 @@ TEST(SchurBlockSizes, TheDirectFillIsTheGeneralOneBitForBit) {
     const int nodes = 40, n = size * nodes, m = 15;
     StructuredHessian whole, partial;
     whole.reset(size, nodes);
-    for (int i = 0; i < nodes; ++i) {
-      const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(size, size, [&] { return u(rng); });
-      whole.blocks.middleCols(size * i, size) = a * a.transpose() + Eigen::MatrixXd::Identity(size, size);
-    }
+    random_spd_blocks(whole, rng);
     partial = whole;
     std::vector<Eigen::Triplet<double>> entries;
     for (int k = 0; k < m; ++k)
