@@ -175,6 +175,12 @@ double SparseCholesky::analyse() {
   c.nmethods = 1;
   c.method[0].ordering = CHOLMOD_NATURAL;  // permuted_ is already in the fill-reducing order
   c.postorder = 0;
+  // Always supernodal LL^T: on the 800-particle Schur systems, where CHOLMOD's own rule (flops /
+  // nnz(L) < 40) picked the simplicial LDL^T for part of the run, it takes 5.8 % fewer
+  // instructions over the whole run (docs/performance.md, "Always supernodal"). With the natural
+  // ordering on a lower triangle the supernodal factorization reads A as it is; the simplicial
+  // one transposed it at every factorization.
+  c.supernodal = CHOLMOD_SUPERNODAL;
   llt_.analyzePattern(permuted_);
   // A failed analysis leaves no factor: factorizing then dereferences null (a 3D full-KKT
   // system of 10^5 particles overflowed CHOLMOD's 32-bit sizes: "problem too large").

@@ -75,8 +75,8 @@ struct CholeskyOrdering {
 };
 
 /// CHOLMOD Cholesky of a sparse SPD matrix with symbolic-analysis reuse: supernodal LL^T
-/// (BLAS-3) where CHOLMOD predicts it pays, simplicial for small sparse factors, which measured
-/// 30 % faster on 10^3-particle Schur systems.
+/// (BLAS-3) at every size (CHOLMOD's auto mode took the simplicial LDL^T for sparse factors,
+/// measured slower on 10^3-particle Schur systems: docs/performance.md, "Always supernodal").
 ///
 /// A fresh fill-reducing ordering is AMD's, or METIS's nested dissection where AMD's factor is
 /// long-columned (CHOLMOD's test for trying METIS, with a higher bound measured here: fl /
@@ -142,7 +142,7 @@ class SparseCholesky {
   void permute_pattern(const Eigen::SparseMatrix<double>& A);
   double analyse();  // of permuted_, natural ordering; returns nnz(L)
 
-  // CHOLMOD_AUTO: supernodal LL^T where it pays (large or 3D matrices), simplicial below.
+  // Supernodal LL^T (analyse() sets it on CHOLMOD's common before each analysis).
   Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> llt_;
   std::vector<int> outer_, inner_;  // the pattern of A last analysed
   bool analysed_ = false;

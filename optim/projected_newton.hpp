@@ -48,7 +48,10 @@ struct NewtonSettings {
   /// model adds curvature elsewhere.
   bool curvature_step = false;
   double curvature_probe = 1.0 / 128;
-  double curvature_jump_below = 1.0;  // jump only to t* below this fraction of the first trial
+  /// Jump only to t* below this fraction of the first trial. Just under 1: a t* within a
+  /// millionth of the trial is the trial itself up to the probe's round-off (an exact model's
+  /// parabola puts t* at 1 - 1e-15 or 1 + 1e-15 by the rounding of its solve).
+  double curvature_jump_below = 1.0 - 1e-6;
   /// When p points back along the last accepted direction p0 (cos(p, p0) < -reversal_cosine),
   /// the last step alpha0 p0 overshot: in one dimension, a model of curvature k against E's K
   /// turns p0 into p = (1 - alpha0 K / k) p0, so with q = p.p0 / |p0|^2 < 0 E's minimizer

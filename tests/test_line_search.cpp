@@ -330,7 +330,7 @@ TEST(LineSearch, ARefusedExtrapolationHalvesFromTheSecantStep) {
   ASSERT_GE(its.size(), 2u);
   EXPECT_TRUE(its[1].extrapolation_step);
   EXPECT_EQ(its[1].backtracks, 2);
-  EXPECT_DOUBLE_EQ(its[1].alpha, 1.5);
+  EXPECT_NEAR(its[1].alpha, 1.5, 1e-12);  // 6 halved twice; q comes from a solve (round-off)
   EXPECT_LT(its[1].energy_after, its[1].energy_before);
 }
 
