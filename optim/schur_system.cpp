@@ -122,13 +122,13 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
   // Every visit writes its row and advances the cursor only for a row new to column l: about
   // two visits in three repeat a row, unpredictably, and a branch there cost more than the
   // write (the buffer holds all visits: the diagonal plus, over row l's nodes, their rows
-  // k < l).
+  // k < l). A node touched by c rows is visited by each of them once per row before it:
+  // c (c - 1) / 2 visits in all.
   size_t visits = static_cast<size_t>(m);
-  for (int l = 0; l < m; ++l)
-    for (int q = outer[l]; q < outer[l + 1]; q += size) {
-      const int node = inner[q] / size;
-      for (int t = pattern.node_start[node]; node_row[t] < l; ++t) ++visits;
-    }
+  for (size_t i = 0; i + 1 < pattern.node_start.size(); ++i) {
+    const size_t c = static_cast<size_t>(pattern.node_start[i + 1] - pattern.node_start[i]);
+    visits += c * (c - 1) / 2;
+  }
   std::vector<int> marker(m, -1), start(m + 1, 0);
   // Kept across builds: grown, never cleared (every entry read is written first).
   std::vector<int>& rows = pattern.visits;
@@ -149,6 +149,7 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
     }
     start[l + 1] = static_cast<int>(count);
   }
+  assert(static_cast<size_t>(count) <= visits);
   // Entry (k, l), k <= l, of the upper part becomes (l, k) of column k: columns are visited in
   // ascending l, so each column of the lower triangle comes out sorted, its diagonal first.
   std::vector<int> lower_start(m + 1, 0);
