@@ -40,8 +40,9 @@ class ThreadTriplets {
 inline void append_rows(StructuredHessian& hessian, Eigen::SparseMatrix<double, Eigen::RowMajor>&& R,
                         Eigen::VectorXd&& w, std::vector<int>&& owners) {
   using RowMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  // Eigen 3.4's SparseMatrix has no move assignment (= std::move copies every entry): swap.
   if (hessian.rows.rows() == 0) {
-    hessian.rows = std::move(R);
+    hessian.rows.swap(R);
     hessian.weights = std::move(w);
     hessian.row_owner = std::move(owners);
     return;
@@ -57,7 +58,7 @@ inline void append_rows(StructuredHessian& hessian, Eigen::SparseMatrix<double, 
     }
   }
   stacked.finalize();
-  hessian.rows = std::move(stacked);
+  hessian.rows.swap(stacked);
   Eigen::VectorXd all(hessian.weights.size() + w.size());
   all << hessian.weights, w;
   hessian.weights = std::move(all);
