@@ -9,7 +9,6 @@
 #include <cholmod.h>
 #include <omp.h>
 #include <algorithm>
-#include <unordered_map>
 #include <chrono>
 #include <optional>
 #include <stdexcept>
@@ -196,16 +195,21 @@ double SparseCholesky::analyse() {
 bool SparseCholesky::carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags) {
   const int n = static_cast<int>(A.rows());
   if (static_cast<int>(tags.size()) != n || tags_.size() != inverse_.size() || inverse_.empty()) return false;
-  std::unordered_map<int, int> old_position;
-  old_position.reserve(tags_.size());
-  for (size_t k = 0; k < tags_.size(); ++k) old_position[tags_[k]] = inverse_[k];
   const int old_n = static_cast<int>(inverse_.size());
+  // Old positions by tag, in a table over the tags' range (the rows' owners: particle indices
+  // and -1 - sample, so the range is about the number of rows).
+  const auto [old_low, old_high] = std::minmax_element(tags_.begin(), tags_.end());
+  const auto [new_low, new_high] = std::minmax_element(tags.begin(), tags.end());
+  const long low = std::min(*old_low, *new_low), high = std::max(*old_high, *new_high);
+  if (high - low > 16L * (n + old_n)) return false;  // not owner-like tags: order afresh
+  std::vector<int> old_position(static_cast<size_t>(high - low + 1), -1);
+  for (int k = 0; k < old_n; ++k) old_position[tags_[k] - low] = inverse_[k];
   // Sort keys: 2 x the old position for a kept row, 1 more than its last kept neighbour's key
   // for a new one (after it, before the next kept row), the end for a new row without any.
   std::vector<long> key(n, -1);
   for (int k = 0; k < n; ++k) {
-    const auto it = old_position.find(tags[k]);
-    if (it != old_position.end()) key[k] = 2L * it->second;
+    const int at = old_position[tags[k] - low];
+    if (at >= 0) key[k] = 2L * at;
   }
   // A new row's kept neighbours, over A's lower triangle taken both ways (A may be stored whole
   // or as that triangle).
@@ -221,11 +225,12 @@ bool SparseCholesky::carry_order(const Eigen::SparseMatrix<double>& A, const std
     }
   for (int k = 0; k < n; ++k)
     if (key[k] < 0) key[k] = last[k] >= 0 ? last[k] + 1 : 2L * old_n + 1;
-  std::vector<int> perm(n);
-  for (int k = 0; k < n; ++k) perm[k] = k;
-  std::stable_sort(perm.begin(), perm.end(), [&](int a, int b) { return key[a] < key[b]; });
+  // A stable counting sort on the keys (0 .. 2 old_n + 1): rows of equal key keep their order.
+  std::vector<int> first(static_cast<size_t>(2L * old_n + 3), 0);
+  for (int k = 0; k < n; ++k) ++first[key[k] + 1];
+  for (size_t c = 1; c < first.size(); ++c) first[c] += first[c - 1];
   inverse_.assign(n, 0);
-  for (int k = 0; k < n; ++k) inverse_[perm[k]] = k;
+  for (int k = 0; k < n; ++k) inverse_[k] = first[key[k]]++;
   return true;
 }
 

@@ -137,7 +137,9 @@ class SparseCholesky {
   void order_amd(const Eigen::SparseMatrix<double>& A);
   bool order_metis(const Eigen::SparseMatrix<double>& A);  // false: METIS failed, inverse_ kept
   /// The previous ordering extended to A's rows by their tags (see factorize); false when
-  /// there is none to carry.
+  /// there is none to carry, or when the tags spread over more than 16 times the rows (the
+  /// old positions are looked up in a table over the tags' range; owner tags span about the
+  /// rows).
   bool carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags);
   void permute_pattern(const Eigen::SparseMatrix<double>& A);
   double analyse();  // of permuted_, natural ordering; returns nnz(L)
