@@ -167,6 +167,28 @@ TEST(SparseCholesky, OtherRowsOfTheSameCountAreCarriedByTheirTags) {
   EXPECT_EQ(cholesky.ordering().tags, other);
 }
 
+TEST(SparseCholesky, TagsSpreadFarBeyondTheRowsOrderAfresh) {
+  // The carry looks old positions up in a table over the tags' range: tags spread over more
+  // than 16 times the rows are not carried, and the matrix is ordered afresh and solved.
+  const Cloud cloud = make_cloud();
+  std::vector<int> other;  // 380 rows again, 20 of them other points (as in the test above)
+  for (int i = 0; i < 400; ++i)
+    if (i % 20 != 11) other.push_back(i);
+  const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);
+  const Eigen::SparseMatrix<double> A3 = cloud_matrix(cloud.points, other, 0.08);
+  std::vector<int> first_tags = cloud.first, other_tags = other;
+  for (int& t : first_tags) t *= 1000;
+  for (int& t : other_tags) t *= 1000;
+  SparseCholesky cholesky;
+  LinearSolveTimings timings;
+  ASSERT_TRUE(cholesky.factorize(A1, timings, &first_tags));
+  ASSERT_TRUE(cholesky.factorize(A3, timings, &other_tags));
+  expect_solves(cholesky, A3);
+  EXPECT_EQ(timings.carried_orderings, 0);
+  EXPECT_EQ(timings.orderings, 2);
+  EXPECT_EQ(cholesky.ordering().tags, other_tags);
+}
+
 TEST(SparseCholesky, ARestoredOrderingFactorizesAsTheSolverItCameFrom) {
   const Cloud cloud = make_cloud();
   const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);
