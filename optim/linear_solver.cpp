@@ -194,22 +194,35 @@ double SparseCholesky::analyse() {
 
 bool SparseCholesky::carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags) {
   const int n = static_cast<int>(A.rows());
-  if (static_cast<int>(tags.size()) != n || tags_.size() != inverse_.size() || inverse_.empty()) return false;
+  if (n == 0 || static_cast<int>(tags.size()) != n || tags_.size() != inverse_.size() || inverse_.empty())
+    return false;
   const int old_n = static_cast<int>(inverse_.size());
-  // Old positions by tag, in a table over the tags' range (the rows' owners: particle indices
-  // and -1 - sample, so the range is about the number of rows).
-  const auto [old_low, old_high] = std::minmax_element(tags_.begin(), tags_.end());
-  const auto [new_low, new_high] = std::minmax_element(tags.begin(), tags.end());
-  const long low = std::min(*old_low, *new_low), high = std::max(*old_high, *new_high);
-  if (high - low > 16L * (n + old_n)) return false;  // not owner-like tags: order afresh
-  std::vector<int> old_position(static_cast<size_t>(high - low + 1), -1);
-  for (int k = 0; k < old_n; ++k) old_position[tags_[k] - low] = inverse_[k];
+  for (int at : inverse_)
+    if (at < 0 || at >= old_n) return false;  // not an ordering (a restored one is not checked)
   // Sort keys: 2 x the old position for a kept row, 1 more than its last kept neighbour's key
   // for a new one (after it, before the next kept row), the end for a new row without any.
   std::vector<long> key(n, -1);
-  for (int k = 0; k < n; ++k) {
-    const int at = old_position[tags[k] - low];
-    if (at >= 0) key[k] = 2L * at;
+  const auto [old_low, old_high] = std::minmax_element(tags_.begin(), tags_.end());
+  const auto [new_low, new_high] = std::minmax_element(tags.begin(), tags.end());
+  const long low = std::min(*old_low, *new_low), high = std::max(*old_high, *new_high);
+  if (high - low <= 4L * (n + old_n) + 1024) {
+    // Old positions in a table over the tags' range: the rows' owners (particle indices and
+    // -1 - sample) mostly span about the rows.
+    std::vector<int> old_position(static_cast<size_t>(high - low + 1), -1);
+    for (int k = 0; k < old_n; ++k) old_position[tags_[k] - low] = inverse_[k];
+    for (int k = 0; k < n; ++k) {
+      const int at = old_position[tags[k] - low];
+      if (at >= 0) key[k] = 2L * at;
+    }
+  } else {
+    // Tags spread wider (a few active rows among many owners): looked up by binary search.
+    std::vector<std::pair<int, int>> old_position(old_n);
+    for (int k = 0; k < old_n; ++k) old_position[k] = {tags_[k], inverse_[k]};
+    std::sort(old_position.begin(), old_position.end());
+    for (int k = 0; k < n; ++k) {
+      const auto it = std::lower_bound(old_position.begin(), old_position.end(), std::make_pair(tags[k], -1));
+      if (it != old_position.end() && it->first == tags[k]) key[k] = 2L * it->second;
+    }
   }
   // A new row's kept neighbours, over A's lower triangle taken both ways (A may be stored whole
   // or as that triangle).

@@ -76,7 +76,7 @@ struct CholeskyOrdering {
 
 /// CHOLMOD Cholesky of a sparse SPD matrix with symbolic-analysis reuse: supernodal LL^T
 /// (BLAS-3) at every size (CHOLMOD's auto mode took the simplicial LDL^T for sparse factors,
-/// measured slower on 10^3-particle Schur systems: docs/performance.md, "Always supernodal").
+/// measured slower on the 800-particle Schur systems: docs/performance.md, "Always supernodal").
 ///
 /// A fresh fill-reducing ordering is AMD's, or METIS's nested dissection where AMD's factor is
 /// long-columned (CHOLMOD's test for trying METIS, with a higher bound measured here: fl /
@@ -137,9 +137,8 @@ class SparseCholesky {
   void order_amd(const Eigen::SparseMatrix<double>& A);
   bool order_metis(const Eigen::SparseMatrix<double>& A);  // false: METIS failed, inverse_ kept
   /// The previous ordering extended to A's rows by their tags (see factorize); false when
-  /// there is none to carry, or when the tags spread over more than 16 times the rows (the
-  /// old positions are looked up in a table over the tags' range; owner tags span about the
-  /// rows).
+  /// there is none to carry (no previous rows, no rows now, or a previous ordering that is not
+  /// a permutation).
   bool carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags);
   void permute_pattern(const Eigen::SparseMatrix<double>& A);
   double analyse();  // of permuted_, natural ordering; returns nnz(L)

@@ -167,9 +167,10 @@ TEST(SparseCholesky, OtherRowsOfTheSameCountAreCarriedByTheirTags) {
   EXPECT_EQ(cholesky.ordering().tags, other);
 }
 
-TEST(SparseCholesky, TagsSpreadFarBeyondTheRowsOrderAfresh) {
-  // The carry looks old positions up in a table over the tags' range: tags spread over more
-  // than 16 times the rows are not carried, and the matrix is ordered afresh and solved.
+TEST(SparseCholesky, TagsSpreadFarBeyondTheRowsAreCarriedAsCompactOnes) {
+  // The carry looks old positions up in a table over the tags' range, or by binary search where
+  // the tags spread wider (a few active rows among many owners): the same tags scaled by 1000
+  // and shifted negative give the compact tags' ordering, position for position.
   const Cloud cloud = make_cloud();
   std::vector<int> other;  // 380 rows again, 20 of them other points (as in the test above)
   for (int i = 0; i < 400; ++i)
@@ -177,16 +178,19 @@ TEST(SparseCholesky, TagsSpreadFarBeyondTheRowsOrderAfresh) {
   const Eigen::SparseMatrix<double> A1 = cloud_matrix(cloud.points, cloud.first, 0.08);
   const Eigen::SparseMatrix<double> A3 = cloud_matrix(cloud.points, other, 0.08);
   std::vector<int> first_tags = cloud.first, other_tags = other;
-  for (int& t : first_tags) t *= 1000;
-  for (int& t : other_tags) t *= 1000;
-  SparseCholesky cholesky;
-  LinearSolveTimings timings;
-  ASSERT_TRUE(cholesky.factorize(A1, timings, &first_tags));
-  ASSERT_TRUE(cholesky.factorize(A3, timings, &other_tags));
-  expect_solves(cholesky, A3);
-  EXPECT_EQ(timings.carried_orderings, 0);
-  EXPECT_EQ(timings.orderings, 2);
-  EXPECT_EQ(cholesky.ordering().tags, other_tags);
+  for (int& t : first_tags) t = 1000 * t - 150000;
+  for (int& t : other_tags) t = 1000 * t - 150000;
+  SparseCholesky compact, spread;
+  LinearSolveTimings compact_timings, spread_timings;
+  ASSERT_TRUE(compact.factorize(A1, compact_timings, &cloud.first));
+  ASSERT_TRUE(compact.factorize(A3, compact_timings, &other));
+  ASSERT_TRUE(spread.factorize(A1, spread_timings, &first_tags));
+  ASSERT_TRUE(spread.factorize(A3, spread_timings, &other_tags));
+  expect_solves(spread, A3);
+  EXPECT_EQ(compact_timings.carried_orderings, 1);
+  EXPECT_EQ(spread_timings.carried_orderings, 1);
+  EXPECT_EQ(spread.ordering().inverse, compact.ordering().inverse);
+  EXPECT_EQ(spread.ordering().tags, other_tags);
 }
 
 TEST(SparseCholesky, ARestoredOrderingFactorizesAsTheSolverItCameFrom) {
