@@ -196,9 +196,7 @@ bool SparseCholesky::carry_order(const Eigen::SparseMatrix<double>& A, const std
   const int n = static_cast<int>(A.rows());
   if (n == 0 || static_cast<int>(tags.size()) != n || tags_.size() != inverse_.size() || inverse_.empty())
     return false;
-  const int old_n = static_cast<int>(inverse_.size());
-  for (int at : inverse_)
-    if (at < 0 || at >= old_n) return false;  // not an ordering (a restored one is not checked)
+  const int old_n = static_cast<int>(inverse_.size());  // a permutation (restore_ordering checks)
   // Sort keys: 2 x the old position for a kept row, 1 more than its last kept neighbour's key
   // for a new one (after it, before the next kept row), the end for a new row without any.
   std::vector<long> key(n, -1);

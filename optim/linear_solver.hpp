@@ -62,9 +62,10 @@ struct CholeskyOrdering {
   int ordered_n = 0;         // and the size then
   std::uint64_t pattern = 0;  // a hash of the pattern last analysed (0: none)
 
-  /// inverse is a permutation of as many rows as there are tags (or both are empty).
+  /// inverse is a permutation, with one tag per row or none (a solver given no tags carries
+  /// its ordering by position: the full solve, whose unknowns are the particles' coordinates).
   bool consistent() const {
-    if (inverse.size() != tags.size()) return false;
+    if (!tags.empty() && inverse.size() != tags.size()) return false;
     std::vector<char> seen(inverse.size(), 0);
     for (int k : inverse) {
       if (k < 0 || k >= static_cast<int>(inverse.size()) || seen[k]) return false;
@@ -119,8 +120,10 @@ class SparseCholesky {
   /// Takes `o` as the ordering carried into the next factorization. That factorization analyses
   /// afresh; where its pattern is the one `o` was last analysed on, the analysis only repeats
   /// the saved solver's and is not counted (timings.analyses stays what the saved solver's was).
+  /// An ordering that is not consistent() is not taken: the next factorization orders afresh.
   void restore_ordering(const CholeskyOrdering& o) {
     forget_ordering();
+    if (!o.consistent()) return;
     inverse_ = o.inverse;
     tags_ = o.tags;
     ordered_lnz_ = o.ordered_lnz;
@@ -137,8 +140,7 @@ class SparseCholesky {
   void order_amd(const Eigen::SparseMatrix<double>& A);
   bool order_metis(const Eigen::SparseMatrix<double>& A);  // false: METIS failed, inverse_ kept
   /// The previous ordering extended to A's rows by their tags (see factorize); false when
-  /// there is none to carry (no previous rows, no rows now, or a previous ordering that is not
-  /// a permutation).
+  /// there is none to carry (no previous rows or no rows now).
   bool carry_order(const Eigen::SparseMatrix<double>& A, const std::vector<int>& tags);
   void permute_pattern(const Eigen::SparseMatrix<double>& A);
   double analyse();  // of permuted_, natural ordering; returns nnz(L)

@@ -51,16 +51,19 @@ void expect_same_run(const fs::path& a, const fs::path& b) {
     EXPECT_EQ(sa.value(key, nlohmann::json()), sb.value(key, nlohmann::json())) << key;
 }
 
+/// `solver` is a solver name, or "ip:LINEAR" for the IP solver on the given linear path.
 RunOptions coarse_dam_break(const std::string& solver, const fs::path& out) {
   RunOptions options;
   options.scene_path = "scenes/dam_break_2d.json";
-  options.solver = solver;
+  const size_t colon = solver.find(':');
+  options.solver = solver.substr(0, colon);
   options.out_dir = out.string();
   options.end_time = 0.1;
   options.threads = 1;
   options.quiet = true;
   options.checkpoint_every = 0.03;
   options.overrides = {"particle_spacing=0.005715", "reorder_interval=7"};
+  if (colon != std::string::npos) options.overrides.push_back("solvers.ip.linear=" + solver.substr(colon + 1));
   return options;
 }
 
@@ -74,7 +77,7 @@ TEST_P(Resume, FromTheLastCheckpointRedoesTheEndExactly) {
   ASSERT_EQ(run_scene(coarse_dam_break(GetParam(), a)).exit_code, exit_ok);
   const nlohmann::json state = read_checkpoint(a);
   EXPECT_NEAR(state["tally"]["t"].get<double>(), 0.09, 0.01);
-  if (GetParam() == "ip") {  // the linear solver's ordering, carried from step to step
+  if (GetParam().rfind("ip", 0) == 0) {  // the linear solver's ordering, carried from step to step
     EXPECT_FALSE(state["solver"]["ordering"]["inverse"].empty());
   }
   fs::copy(a, b, fs::copy_options::recursive);
@@ -89,7 +92,8 @@ TEST_P(Resume, FromTheLastCheckpointRedoesTheEndExactly) {
   expect_same_run(a, b);
 }
 
-INSTANTIATE_TEST_SUITE_P(EverySolver, Resume, ::testing::Values("ip", "wcsph", "dfsph"));
+// ip:full: the full solve's ordering has no tags (its unknowns are the particles' coordinates).
+INSTANTIATE_TEST_SUITE_P(EverySolver, Resume, ::testing::Values("ip", "ip:full", "wcsph", "dfsph"));
 
 TEST(Resume, WithoutACheckpointIsBadInput) {
   TempFolder folder;

@@ -247,6 +247,17 @@ TEST(SparseCholesky, ARestoredSolverRepeatsTheAnalysisOfAnUnchangedPatternUncoun
   CholeskyOrdering broken = saved;
   broken.inverse[0] = broken.inverse[1];
   EXPECT_FALSE(broken.consistent());
+  // ... and is not taken: the next factorization orders afresh (and carries nothing).
+  SparseCholesky refused;
+  LinearSolveTimings refused_timings;
+  refused.restore_ordering(broken);
+  ASSERT_TRUE(refused.factorize(B, refused_timings, &cloud.first));
+  EXPECT_EQ(refused_timings.orderings, 1);
+  EXPECT_EQ(refused_timings.carried_orderings, 0);
+  // An ordering without tags (a solver given none, the full solve) is consistent.
+  CholeskyOrdering by_position = saved;
+  by_position.tags.clear();
+  EXPECT_TRUE(by_position.consistent());
 }
 
 TEST(SparseCholesky, WithoutTagsAChangeOfSizeOrdersAfresh) {
