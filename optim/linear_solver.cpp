@@ -189,6 +189,8 @@ double SparseCholesky::analyse() {
                                  ? ": the factor is too large for CHOLMOD's 32-bit indices; "
                                    "use solvers.ip.linear = \"pcg\")"
                                  : ")"));
+  factor_flops_ = c.fl;
+  factor_nonzeros_ = c.lnz;
   return c.lnz;
 }
 
@@ -376,22 +378,42 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
   form_schur_system(h, system_);
   const int m = system_.size();
   if (multipliers) multipliers->setZero(h.weights.size());
+  factor_current_ = false;
   if (m == 0) {
     timings.factorization_s += seconds_since(start);
     return schur_back_substitute(system_, rhs, Eigen::VectorXd());
   }
   // The rows' owners name S's unknowns across solves, where the Hessian has one for every row.
   const bool named = static_cast<long>(h.row_owner.size()) == h.rows.rows();
+  named_ = named;
   if (named) {
     tags_.resize(m);
     for (int k = 0; k < m; ++k) tags_[k] = h.row_owner[system_.active[k]];
   }
-  if (!cholesky_.factorize(system_.S, timings, named ? &tags_ : nullptr))
-    throw std::runtime_error("CHOLMOD: the Schur complement is not positive definite");
+  carried_.resize(m);
+  for (int k = 0; k < m; ++k) carried_[k] = h.weights[system_.active[k]] > 0;
   timings.factorization_s += seconds_since(start);
 
   start = Clock::now();
-  const Eigen::VectorXd lambda = cholesky_.solve(schur_rhs(system_, rhs));
+  const Eigen::VectorXd b = schur_rhs(system_, rhs);
+  Eigen::VectorXd lambda;
+  // An earlier factorization of this minimization serves where it was made for the same rows.
+  const bool reusable = reuse_ && named && factor_of_minimization_ && tags_ == factor_tags_ && rows_only_joined();
+  const Reuse reuse = reusable ? solve_on_last_factor(rhs, b, lambda, timings) : Reuse::not_tried;
+  if (reuse == Reuse::solved) {
+    ++timings.reused_solves;
+    timings.solve_s += seconds_since(start);
+  } else {
+    timings.reuse_fallbacks += reuse == Reuse::failed;
+    timings.solve_s += seconds_since(start);
+    start = Clock::now();
+    factorize(named, timings);
+    timings.factorization_s += seconds_since(start);
+    start = Clock::now();
+    lambda = cholesky_.solve(b);
+    timings.solve_s += seconds_since(start);
+  }
+  start = Clock::now();
   Eigen::VectorXd p = schur_back_substitute(system_, rhs, lambda);
   if (multipliers)
     for (int k = 0; k < m; ++k) (*multipliers)[system_.active[k]] = lambda[k];
@@ -399,9 +421,93 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
   return p;
 }
 
+void SchurCholeskyStep::factorize(bool named, LinearSolveTimings& timings) {
+  if (!cholesky_.factorize(system_.S, timings, named ? &tags_ : nullptr))
+    throw std::runtime_error("CHOLMOD: the Schur complement is not positive definite");
+  factor_of_minimization_ = named;
+  factor_tags_ = tags_;
+  factor_carried_ = carried_;
+  factor_current_ = true;
+}
+
+int SchurCholeskyStep::reuse_iterations() const {
+  // One iteration: a solve with the factor (4 nnz(L) flops, read from memory at a fraction of
+  // the rate the factorization's dense blocks run at: weighted solve_flop_weight), a product with
+  // S's lower triangle (4 per entry) and the lift w = B^-1 R_a^T z (2 per entry of R_a and B^-1).
+  const double per_iteration = solve_flop_weight * 4.0 * cholesky_.factor_nonzeros() +
+                               4.0 * system_.S.nonZeros() + 2.0 * system_.Ra.nonZeros() +
+                               2.0 * system_.B_inverse.nonZeros();
+  const double affordable = per_iteration > 0 ? reuse_budget_ * cholesky_.factor_flops() / per_iteration : 0.0;
+  return static_cast<int>(std::min(affordable, static_cast<double>(reuse_max_iterations)));
+}
+
+bool SchurCholeskyStep::rows_only_joined() const {
+  // An identity row of the factor (w = 0 then) may carry weight now, not the other way round.
+  for (size_t k = 0; k < carried_.size(); ++k)
+    if (factor_carried_[k] && !carried_[k]) return false;
+  return true;
+}
+
+SchurCholeskyStep::Reuse SchurCholeskyStep::solve_on_last_factor(const Eigen::VectorXd& rhs,
+                                                                 const Eigen::VectorXd& b, Eigen::VectorXd& lambda,
+                                                                 LinearSolveTimings& timings) const {
+  // Preconditioned CG from lambda = 0, carrying the step p = B^-1 (rhs - R_a^T lambda) along:
+  // p moves by -a u with u = B^-1 R_a^T d for the search direction d.
+  const int m = system_.size();
+  const auto S = system_.S.selfadjointView<Eigen::Lower>();
+  auto lift = [&](const Eigen::VectorXd& y) -> Eigen::VectorXd {
+    return system_.B_inverse * (system_.Ra.transpose() * y);
+  };
+  const double floor = reuse_floor * step_tolerance_;
+  const int budget = reuse_iterations();
+  if (budget < reuse_min_iterations) return Reuse::not_tried;
+  // A row that joined since the factorization (weight 0 then) is an identity row of the factor,
+  // decoupled from the others: the preconditioner scales it by its diagonal in S instead.
+  // (Bordering the factor with the joined rows' new couplings took fewer CG iterations in 2D
+  // and more in 3D, where the bordered complement is often indefinite.)
+  std::vector<std::pair<int, double>> joined;
+  for (int k = 0; k < m; ++k)
+    if (carried_[k] && !factor_carried_[k]) joined.emplace_back(k, system_.S.valuePtr()[system_.S.outerIndexPtr()[k]]);
+  auto precondition = [&](const Eigen::VectorXd& residual) {
+    Eigen::VectorXd z = cholesky_.solve(residual);
+    for (const auto& [k, diagonal] : joined) z[k] = residual[k] / diagonal;
+    return z;
+  };
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(m), r = b, z = precondition(r), d = z;
+  Eigen::VectorXd p = system_.B_inverse * rhs, u = lift(z);
+  double rz = r.dot(z);
+  for (int it = 0; it < budget; ++it) {
+    const Eigen::VectorXd q = S * d;
+    const double curvature = d.dot(q);
+    if (!(curvature > 0) || !(rz > 0)) return Reuse::failed;
+    const double a = rz / curvature;
+    x += a * d;
+    r -= a * q;
+    p -= a * u;
+    z = precondition(r);
+    const Eigen::VectorXd w = lift(z);  // ~ the step's remaining error
+    ++timings.reuse_cg_iterations;
+    if (w.lpNorm<Eigen::Infinity>() <= std::max(reuse_accuracy_ * p.lpNorm<Eigen::Infinity>(), floor)) {
+      lambda = std::move(x);
+      return Reuse::solved;
+    }
+    const double rz_next = r.dot(z), beta = rz_next / rz;
+    d = z + beta * d;
+    u = w + beta * u;
+    rz = rz_next;
+  }
+  return Reuse::failed;
+}
+
 bool SchurCholeskyStep::resolve(const Eigen::SparseMatrix<double>& rhs, Eigen::MatrixXd& p,
                                 LinearSolveTimings& timings) {
-  // p = B^-1 (rhs - R_a^T lambda), S lambda = R_a B^-1 rhs, for all columns at once.
+  // p = B^-1 (rhs - R_a^T lambda), S lambda = R_a B^-1 rhs, for all columns at once, on a
+  // factorization of the last solve's S (made now if that solve took an earlier one).
+  if (system_.size() > 0 && !factor_current_) {
+    const auto start = Clock::now();
+    factorize(named_, timings);
+    timings.factorization_s += seconds_since(start);
+  }
   const auto start = Clock::now();
   Eigen::MatrixXd reduced(rhs);
   if (system_.size() > 0) {
@@ -416,7 +522,7 @@ bool SchurCholeskyStep::resolve(const Eigen::SparseMatrix<double>& rhs, Eigen::M
 std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name,
                                                           const LinearSolveSettings& settings) {
   if (name == "full") return std::make_unique<FullCholeskyStep>();
-  if (name == "schur") return std::make_unique<SchurCholeskyStep>();
+  if (name == "schur") return std::make_unique<SchurCholeskyStep>(settings);
   if (name == "pcg") return std::make_unique<PcgStep>(settings.pcg_row_tolerance, settings.pcg_max_iterations);
   throw std::invalid_argument("unknown linear solve '" + name + "' (expected full, schur or pcg)");
 }

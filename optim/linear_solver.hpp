@@ -36,6 +36,12 @@ struct LinearSolveTimings {
   long cg_iterations = 0;
   int cg_solves = 0;
   int cg_unconverged = 0;
+  // The Schur path's solves on an earlier factorization of the same minimization (see
+  // SchurCholeskyStep): solves that took it, their CG iterations (those of the attempts that
+  // fell back to a factorization included), and the attempts that fell back.
+  int reused_solves = 0;
+  long reuse_cg_iterations = 0;
+  int reuse_fallbacks = 0;
 
   /// Adds another solver's work (the last_* sizes stay this one's).
   void add(const LinearSolveTimings& o) {
@@ -50,6 +56,9 @@ struct LinearSolveTimings {
     cg_iterations += o.cg_iterations;
     cg_solves += o.cg_solves;
     cg_unconverged += o.cg_unconverged;
+    reused_solves += o.reused_solves;
+    reuse_cg_iterations += o.reuse_cg_iterations;
+    reuse_fallbacks += o.reuse_fallbacks;
   }
 };
 
@@ -117,6 +126,9 @@ class SparseCholesky {
     restored_pattern_ = 0;
   }
   CholeskyOrdering ordering() const;
+  /// CHOLMOD's flop count and nnz(L) of the factor last analysed (0 before any).
+  double factor_flops() const { return factor_flops_; }
+  double factor_nonzeros() const { return factor_nonzeros_; }
   /// Takes `o` as the ordering carried into the next factorization. That factorization analyses
   /// afresh; where its pattern is the one `o` was last analysed on, the analysis only repeats
   /// the saved solver's and is not counted (timings.analyses stays what the saved solver's was).
@@ -154,8 +166,21 @@ class SparseCholesky {
   Eigen::SparseMatrix<double> permuted_;  // the lower triangle of P A P^T
   double ordered_lnz_ = 0;
   int ordered_n_ = 0;               // size of A at the last fresh ordering
+  double factor_flops_ = 0, factor_nonzeros_ = 0;  // of the last analysis
   std::vector<int> tags_;           // the tags of the rows last analysed
   std::uint64_t restored_pattern_ = 0;  // restore_ordering's pattern, until the next analysis
+};
+
+struct LinearSolveSettings {
+  // The PCG step's RMS residual per active row of the reduced system (optim/pcg_step.hpp).
+  double pcg_row_tolerance = 1e-6;
+  int pcg_max_iterations = 500;
+  // The Schur path's solves on an earlier factorization (SchurCholeskyStep): on or off, the
+  // accuracy asked of the step, relative to |p|_inf, and the CG's budget as a fraction of the
+  // cost of a factorization.
+  bool reuse_factorization = true;
+  double reuse_accuracy = 1e-3;
+  double reuse_budget = 0.5;
 };
 
 class NewtonStepSolver {
@@ -180,6 +205,10 @@ class NewtonStepSolver {
   /// the next; the pcg path's warm start is not restored, so a resumed pcg run agrees with the
   /// uninterrupted one to CG's tolerance, not bit for bit. Forgetting it is for rows whose tags
   /// changed meaning (the particles were renumbered).
+  /// A new minimization begins: its matrices belong to another potential (another time step),
+  /// so nothing of the last one's may serve it. Its Newton steps are judged on |p|_inf against
+  /// step_tolerance (the accuracy a solve needs near the stop).
+  virtual void begin_minimization(double /*step_tolerance*/) {}
   virtual CholeskyOrdering ordering() const { return {}; }
   virtual void restore_ordering(const CholeskyOrdering&) {}
   virtual void forget_ordering() {}
@@ -205,26 +234,71 @@ class FullCholeskyStep : public CholeskyStep {
 };
 
 /// Its rows are tagged by their owners (the particles and samples), which carry the ordering.
+///
+/// Solves on an earlier factorization (LinearSolveSettings::reuse_factorization). Within one
+/// minimization, S on the same rows changes little from one Newton iterate to the next: the
+/// rows' directions turn by a fraction of a per cent and a few weights change. So S_new lambda
+/// = b is solved first by CG preconditioned by the minimization's last factorized S, and
+/// factorized only where that fails. (In the full space the same old factor is a poor
+/// preconditioner: there the stiff rows' small turn is amplified by kappa h^2 / m;
+/// docs/performance.md, "Solves on the last factorization".)
+///  - The CG stops when its estimate of the step's error, w = B^-1 R_a^T z with z = P^-1 r the
+///    preconditioned residual (P the old S), is within reuse_accuracy |p|_inf or reuse_floor
+///    of the step tolerance.
+///  - It is tried only where its iterations are cheap against a factorization, and it gives up
+///    after reuse_budget of the factorization's cost: CHOLMOD's flop count, with a triangular
+///    solve's flop counted solve_flop_weight times, as it runs memory-bound. On the
+///    800-particle dam break that allows about one iteration, too few to try (one iteration
+///    converged in none of 124 tries there), on a 3D Schur system of 10^4 rows about 20.
+///  - Rows that joined since the factorization (weight 0 then) are preconditioned by their
+///    diagonal in S; a row that left (weight 0 now) makes it factorize.
+///  - A resolve() after such a solve factorizes the current S first.
 class SchurCholeskyStep : public CholeskyStep {
  public:
+  static constexpr double reuse_floor = 0.01;
+  static constexpr double solve_flop_weight = 8;
+  static constexpr int reuse_min_iterations = 2;  // below, it is not tried (1 never converged)
+  static constexpr int reuse_max_iterations = 200;
+
+  explicit SchurCholeskyStep(const LinearSolveSettings& settings = {})
+      : reuse_(settings.reuse_factorization),
+        reuse_accuracy_(settings.reuse_accuracy),
+        reuse_budget_(settings.reuse_budget) {}
   std::string name() const override { return "schur"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
   bool resolve(const Eigen::SparseMatrix<double>& rhs, Eigen::MatrixXd& p, LinearSolveTimings& timings) override;
+  void begin_minimization(double step_tolerance) override {
+    factor_of_minimization_ = false;
+    step_tolerance_ = step_tolerance;
+  }
 
  private:
+  /// Factorizes system_.S on the rows tags_ (named: the rows have owners to carry the ordering).
+  void factorize(bool named, LinearSolveTimings& timings);
+  /// CG on S lambda = b preconditioned by the last factorization: not tried where it would cost
+  /// too much, failed where it did not converge within its budget.
+  enum class Reuse { not_tried, failed, solved };
+  Reuse solve_on_last_factor(const Eigen::VectorXd& rhs, const Eigen::VectorXd& b, Eigen::VectorXd& lambda,
+                            LinearSolveTimings& timings) const;
+  int reuse_iterations() const;  // the CG's iteration budget
+  bool rows_only_joined() const;  // no row carried by the factor is an identity row now
+
   SchurSystem system_;
   std::vector<int> tags_;  // the owner of each unknown of S
+  bool named_ = false;     // ... given by the last solve's Hessian
+  bool reuse_ = true;
+  double reuse_accuracy_ = 1e-3;
+  double reuse_budget_ = 0.5;
+  double step_tolerance_ = 0;
+  bool factor_of_minimization_ = false;  // cholesky_ holds an S of this minimization, on ...
+  std::vector<int> factor_tags_;         // ... these rows
+  std::vector<char> carried_, factor_carried_;  // rows of w > 0 (the others are identity rows)
+  bool factor_current_ = false;          // ... and it is the S of the last solve
 };
 
 /// Assembles H = B + R^T W R + extra as a sparse matrix (both triangles).
 Eigen::SparseMatrix<double> assemble_hessian(const StructuredHessian& hessian);
-
-struct LinearSolveSettings {
-  // The PCG step's RMS residual per active row of the reduced system (optim/pcg_step.hpp).
-  double pcg_row_tolerance = 1e-6;
-  int pcg_max_iterations = 500;
-};
 
 /// "full", "schur" or "pcg".
 std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& name,

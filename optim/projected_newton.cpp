@@ -122,12 +122,14 @@ StopTest ProjectedNewton::stop_test(Problem& problem, const Eigen::VectorXd& x,
                                     NewtonReport& report) {
   if (!std::isfinite(problem.value(x)))
     throw std::invalid_argument("Newton: the tested point is infeasible");
+  linear_->begin_minimization(settings_.step_tolerance);
   return judge(problem, x, direction(problem, x, report));
 }
 
 NewtonReport ProjectedNewton::minimize(Problem& problem, Eigen::VectorXd& x) {
   NewtonReport report;
   last_direction_.resize(0);
+  linear_->begin_minimization(settings_.step_tolerance);
   double energy = problem.value(x);
   if (!std::isfinite(energy)) throw std::invalid_argument("Newton: the start point is infeasible");
   if (settings_.record_energies) report.energies.push_back(energy);

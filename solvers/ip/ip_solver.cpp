@@ -86,10 +86,13 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
   report.linear.add(pre.linear);
 }
 
-/// The PCG step's tolerance: a residual in the volume ratio per row, a fraction of eps_rho.
+/// The PCG step's tolerance (a residual in the volume ratio per row, a fraction of eps_rho) and
+/// the Schur path's solves on an earlier factorization.
 LinearSolveSettings linear_settings(const Scene& scene) {
   LinearSolveSettings settings;
   settings.pcg_row_tolerance = scene.ip.pcg_tolerance * scene.ip.density_tolerance;
+  settings.reuse_factorization = scene.ip.reuse_factorization;
+  settings.reuse_accuracy = scene.ip.reuse_accuracy;
   return settings;
 }
 
@@ -465,6 +468,10 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                        {"cg_iterations_per_newton_iteration",
                         stats_.iterations_total ? static_cast<double>(stats_.cg_iterations) / stats_.iterations_total : 0.0},
                        {"cg_unconverged_solves", stats_.cg_unconverged},
+                       {"numeric_factorizations", stats_.factorizations},
+                       {"reused_factorization_solves", stats_.reused_solves},
+                       {"reuse_cg_iterations", stats_.reuse_cg_iterations},
+                       {"reuse_fallbacks", stats_.reuse_fallbacks},
                        {"line_search_s", stats_.line_search_s}};
   summary["ip"] = {{"dt", dt_},
                    {"hessian", to_string(settings_.hessian)},

@@ -35,6 +35,8 @@ struct IpStats {
   long viscosity_iterations = 0;
   long cg_iterations = 0;  // the pcg linear solve's (optim/pcg_step.hpp)
   int cg_unconverged = 0;
+  // Numeric factorizations, and the Schur path's solves on an earlier one (optim/linear_solver.hpp).
+  long factorizations = 0, reused_solves = 0, reuse_cg_iterations = 0, reuse_fallbacks = 0;
   double viscosity_s = 0;
   double hessian_s = 0, line_search_s = 0, factorization_s = 0, solve_s = 0, analysis_s = 0;
   double min_boundary_distance = std::numeric_limits<double>::infinity();
@@ -81,6 +83,10 @@ struct IpStats {
     analysis_s += report.linear.analysis_s;
     cg_iterations += report.linear.cg_iterations;
     cg_unconverged += report.linear.cg_unconverged;
+    factorizations += report.linear.factorizations;
+    reused_solves += report.linear.reused_solves;
+    reuse_cg_iterations += report.linear.reuse_cg_iterations;
+    reuse_fallbacks += report.linear.reuse_fallbacks;
   }
 
   /// A double as text that std::stod reads back exactly, infinities included.
@@ -110,6 +116,7 @@ struct IpStats {
         {"viscosity_iterations", viscosity_iterations},
         {"cg_iterations", cg_iterations},
         {"cg_unconverged", cg_unconverged},
+        {"factor_reuse", {factorizations, reused_solves, reuse_cg_iterations, reuse_fallbacks}},
         {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
         {"min_boundary_distance", std::isfinite(min_boundary_distance)
                                       ? nlohmann::json(min_boundary_distance)
@@ -142,6 +149,9 @@ struct IpStats {
     viscosity_iterations = j.at("viscosity_iterations");
     cg_iterations = j.value("cg_iterations", 0L);  // absent in older checkpoints
     cg_unconverged = j.value("cg_unconverged", 0);
+    const std::vector<long> reuse = j.value("factor_reuse", std::vector<long>{0, 0, 0, 0});  // absent in older checkpoints
+    factorizations = reuse.at(0), reused_solves = reuse.at(1);
+    reuse_cg_iterations = reuse.at(2), reuse_fallbacks = reuse.at(3);
     const std::vector<double> s = j.at("seconds");
     viscosity_s = s.at(0), hessian_s = s.at(1), line_search_s = s.at(2);
     factorization_s = s.at(3), solve_s = s.at(4), analysis_s = s.at(5);
