@@ -69,6 +69,7 @@ void BM_IpFactorizeAndSolve(benchmark::State& state) {
   const Eigen::VectorXd rhs = -f.gradient;
   Eigen::VectorXd multipliers;
   for (auto _ : state) {
+    solver.begin_minimization(0.0);  // each solve its own minimization: a factorization each
     Eigen::VectorXd p = solver.solve(f.hessian, rhs, &multipliers, timings);
     benchmark::DoNotOptimize(p.data());
   }

@@ -396,25 +396,24 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
 
   start = Clock::now();
   const Eigen::VectorXd b = schur_rhs(system_, rhs);
-  Eigen::VectorXd lambda;
+  Eigen::VectorXd lambda, p;
   // An earlier factorization of this minimization serves where it was made for the same rows.
   const bool reusable = reuse_ && named && factor_of_minimization_ && tags_ == factor_tags_ && rows_only_joined();
   const Reuse reuse = reusable ? solve_on_last_factor(rhs, b, lambda, timings) : Reuse::not_tried;
-  if (reuse == Reuse::solved) {
+  if (reuse == Reuse::solved) p = schur_back_substitute(system_, rhs, lambda);
+  // An inexact step must still descend (rhs = -g): where it does not, the factorization decides.
+  if (reuse == Reuse::solved && rhs.dot(p) > 0) {
     ++timings.reused_solves;
-    timings.solve_s += seconds_since(start);
   } else {
-    timings.reuse_fallbacks += reuse == Reuse::failed;
+    timings.reuse_fallbacks += reuse != Reuse::not_tried;
     timings.solve_s += seconds_since(start);
     start = Clock::now();
     factorize(named, timings);
     timings.factorization_s += seconds_since(start);
     start = Clock::now();
     lambda = cholesky_.solve(b);
-    timings.solve_s += seconds_since(start);
+    p = schur_back_substitute(system_, rhs, lambda);
   }
-  start = Clock::now();
-  Eigen::VectorXd p = schur_back_substitute(system_, rhs, lambda);
   if (multipliers)
     for (int k = 0; k < m; ++k) (*multipliers)[system_.active[k]] = lambda[k];
   timings.solve_s += seconds_since(start);
@@ -422,6 +421,8 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
 }
 
 void SchurCholeskyStep::factorize(bool named, LinearSolveTimings& timings) {
+  // Until it succeeds the factor is of no S: a caught failure must not leave it reusable.
+  factor_of_minimization_ = factor_current_ = false;
   if (!cholesky_.factorize(system_.S, timings, named ? &tags_ : nullptr))
     throw std::runtime_error("CHOLMOD: the Schur complement is not positive definite");
   factor_of_minimization_ = named;
@@ -473,6 +474,10 @@ SchurCholeskyStep::Reuse SchurCholeskyStep::solve_on_last_factor(const Eigen::Ve
     for (const auto& [k, diagonal] : joined) z[k] = residual[k] / diagonal;
     return z;
   };
+  if (b.lpNorm<Eigen::Infinity>() == 0) {  // lambda = 0 exactly
+    lambda = Eigen::VectorXd::Zero(m);
+    return Reuse::solved;
+  }
   Eigen::VectorXd x = Eigen::VectorXd::Zero(m), r = b, z = precondition(r), d = z;
   Eigen::VectorXd p = system_.B_inverse * rhs, u = lift(z);
   double rz = r.dot(z);
@@ -485,9 +490,11 @@ SchurCholeskyStep::Reuse SchurCholeskyStep::solve_on_last_factor(const Eigen::Ve
     r -= a * q;
     p -= a * u;
     z = precondition(r);
-    const Eigen::VectorXd w = lift(z);  // ~ the step's remaining error
+    const Eigen::VectorXd w = lift(z);  // ~ the step's remaining error; z ~ lambda's
     ++timings.reuse_cg_iterations;
-    if (w.lpNorm<Eigen::Infinity>() <= std::max(reuse_accuracy_ * p.lpNorm<Eigen::Infinity>(), floor)) {
+    // The step to its accuracy, and the multipliers (the pressures written out) to theirs.
+    if (w.lpNorm<Eigen::Infinity>() <= std::max(reuse_accuracy_ * p.lpNorm<Eigen::Infinity>(), floor) &&
+        z.lpNorm<Eigen::Infinity>() <= reuse_accuracy_ * x.lpNorm<Eigen::Infinity>()) {
       lambda = std::move(x);
       return Reuse::solved;
     }

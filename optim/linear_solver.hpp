@@ -244,7 +244,8 @@ class FullCholeskyStep : public CholeskyStep {
 /// docs/performance.md, "Solves on the last factorization".)
 ///  - The CG stops when its estimate of the step's error, w = B^-1 R_a^T z with z = P^-1 r the
 ///    preconditioned residual (P the old S), is within reuse_accuracy |p|_inf or reuse_floor
-///    of the step tolerance.
+///    of the step tolerance, and z within reuse_accuracy |lambda|_inf (the multipliers give the
+///    pressures written out). A step that does not descend is solved again on a factorization.
 ///  - It is tried only where its iterations are cheap against a factorization, and it gives up
 ///    after reuse_budget of the factorization's cost: CHOLMOD's flop count, with a triangular
 ///    solve's flop counted solve_flop_weight times, as it runs memory-bound. On the
@@ -271,6 +272,15 @@ class SchurCholeskyStep : public CholeskyStep {
   void begin_minimization(double step_tolerance) override {
     factor_of_minimization_ = false;
     step_tolerance_ = step_tolerance;
+  }
+  // A changed ordering leaves no factor to solve on: the next solve (and resolve) factorizes.
+  void restore_ordering(const CholeskyOrdering& o) override {
+    factor_of_minimization_ = factor_current_ = false;
+    CholeskyStep::restore_ordering(o);
+  }
+  void forget_ordering() override {
+    factor_of_minimization_ = factor_current_ = false;
+    CholeskyStep::forget_ordering();
   }
 
  private:

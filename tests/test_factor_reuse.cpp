@@ -6,7 +6,9 @@
 //      that left (weight 0 now) makes it factorize;
 //  (c) a new minimization, a budget too small for the accuracy asked, and the option off each
 //      factorize, and then the step is the fresh one bit for bit;
-//  (d) a resolve() after a reused solve works on the current matrix.
+//  (d) a resolve() after a reused solve works on the current matrix;
+//  (e) the default budget does not try where a factorization costs less than two CG
+//      iterations, and Newton starts every minimization and stop test afresh.
 
 #include <gtest/gtest.h>
 
@@ -16,6 +18,7 @@
 
 #include "energy/incremental_potential.hpp"
 #include "optim/linear_solver.hpp"
+#include "optim/projected_newton.hpp"
 #include "tests/tank_world.hpp"
 
 namespace ipsph {
@@ -120,8 +123,18 @@ TYPED_TEST(FactorReuseTest, ALaterIteratesStepOnTheEarlierFactorIsTheFreshStep) 
 
     // The CG's error estimate is the preconditioned residual's: within a few times the bound.
     EXPECT_LT(relative_error(p, exact), 3 * accuracy);
-    EXPECT_LT(relative_error(multipliers, exact_multipliers), 1e3 * accuracy);
+    EXPECT_LT(relative_error(multipliers, exact_multipliers), 3 * accuracy);
   }
+  // A step tolerance so loose that any step passes: the multipliers (the pressures written
+  // out) still meet the accuracy.
+  const auto linear = make_newton_step_solver("schur", TwoIterates<Dim>::forced());
+  linear->begin_minimization(1.0);
+  LinearSolveTimings timings;
+  linear->solve(c.h0, -c.g0, nullptr, timings);
+  Eigen::VectorXd multipliers;
+  linear->solve(c.h1, -c.g1, &multipliers, timings);
+  EXPECT_EQ(timings.reused_solves, 1);
+  EXPECT_LT(relative_error(multipliers, exact_multipliers), 3e-3);
 }
 
 // (b)
@@ -236,6 +249,85 @@ TYPED_TEST(FactorReuseTest, AResolveAfterAReusedSolveIsOnTheCurrentMatrix) {
   ASSERT_TRUE(linear->resolve(U, Z, timings));
   EXPECT_EQ(timings.factorizations, 2);  // the current S, factorized for the resolve
   EXPECT_LT((Z - expected).norm(), 1e-12 * expected.norm());
+}
+
+// (e)
+TYPED_TEST(FactorReuseTest, TheDefaultBudgetDoesNotTryWhereAFactorizationIsCheap) {
+  constexpr int Dim = TypeParam::value;
+  TwoIterates<Dim> c;
+  const auto linear = make_newton_step_solver("schur");  // the defaults
+  linear->begin_minimization(TwoIterates<Dim>::step_tolerance);
+  LinearSolveTimings timings;
+  linear->solve(c.h0, -c.g0, nullptr, timings);
+  const Eigen::VectorXd p = linear->solve(c.h1, -c.g1, nullptr, timings);
+  // A few hundred rows: a factorization of a few hundred kflop, a CG iteration's solve alone
+  // counted at 32 nnz(L).
+  EXPECT_EQ(timings.factorizations, 2);
+  EXPECT_EQ(timings.reused_solves + timings.reuse_fallbacks + timings.reuse_cg_iterations, 0);
+  Eigen::VectorXd exact;
+  {
+    const auto off = make_newton_step_solver("schur", TwoIterates<Dim>::off());
+    LinearSolveTimings unused;
+    off->solve(c.h0, -c.g0, nullptr, unused);
+    exact = off->solve(c.h1, -c.g1, nullptr, unused);
+  }
+  EXPECT_EQ(p, exact);
+}
+
+/// A step solver that counts the minimizations it is told of, around a forced-reuse Schur step.
+class CountingStep : public NewtonStepSolver {
+ public:
+  explicit CountingStep(const LinearSolveSettings& settings) : inner_(settings) {}
+  std::string name() const override { return "counting"; }
+  Eigen::VectorXd solve(const StructuredHessian& h, const Eigen::VectorXd& rhs, Eigen::VectorXd* multipliers,
+                        LinearSolveTimings& timings) override {
+    ++solves;
+    return inner_.solve(h, rhs, multipliers, timings);
+  }
+  void begin_minimization(double step_tolerance) override {
+    begun.push_back(solves);
+    tolerance = step_tolerance;
+    inner_.begin_minimization(step_tolerance);
+  }
+  std::vector<int> begun;  // the solves made before each minimization began
+  int solves = 0;
+  double tolerance = 0;
+
+ private:
+  SchurCholeskyStep inner_;
+};
+
+template <int Dim>
+class PotentialProblemOf : public Problem {
+ public:
+  explicit PotentialProblemOf(IncrementalPotential<Dim>& potential) : potential_(potential) {}
+  double value(const Eigen::VectorXd& x) override { return potential_.value(as_points<Dim>(x)); }
+  void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override { potential_.gradient(as_points<Dim>(x), g); }
+  void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override { potential_.hessian(as_points<Dim>(x), h); }
+
+ private:
+  IncrementalPotential<Dim>& potential_;
+};
+
+TYPED_TEST(FactorReuseTest, NewtonBeginsEveryMinimizationAndStopTestAfresh) {
+  constexpr int Dim = TypeParam::value;
+  TwoIterates<Dim> c;
+  PotentialProblemOf<Dim> problem(*c.potential);
+  NewtonSettings settings;
+  settings.step_tolerance = 1e-7;
+  auto counting = std::make_unique<CountingStep>(TwoIterates<Dim>::forced());
+  CountingStep& step = *counting;
+  ProjectedNewton newton(settings, std::move(counting));
+  Eigen::VectorXd x = flat<Dim>(c.x_n);
+  const NewtonReport first = newton.minimize(problem, x);
+  ASSERT_GE(first.iterations, 2) << "one iteration: no solve to reuse in";
+  EXPECT_GT(first.linear.reused_solves, 0) << "the forced budget reused nothing: no case";
+  Eigen::VectorXd y = flat<Dim>(c.x_n);
+  newton.minimize(problem, y);
+  NewtonReport test;
+  newton.stop_test(problem, x, test);
+  EXPECT_EQ(step.begun, (std::vector<int>{0, first.iterations, step.solves - 1}));
+  EXPECT_EQ(step.tolerance, settings.step_tolerance);
 }
 
 }  // namespace
