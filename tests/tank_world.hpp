@@ -56,6 +56,18 @@ Points<Dim> corner_block(double spacing, const std::vector<int>& counts, double 
   return x;
 }
 
+/// Random velocities of n particles toward the floor: each component uniform in +-0.5 m/s, the
+/// vertical one 0.5 m/s lower.
+template <int Dim>
+Points<Dim> falling_velocities(long n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> speed(-0.5, 0.5);
+  Points<Dim> v(Dim, n);
+  for (long k = 0; k < n; ++k)
+    for (int d = 0; d < Dim; ++d) v(d, k) = speed(rng) - (d == 1 ? 0.5 : 0.0);
+  return v;
+}
+
 /// The block sizes the solver tests use: 7 x 6 in 2D, 4 x 4 x 3 in 3D.
 inline std::vector<int> block_counts(int dim) {
   return dim == 2 ? std::vector<int>{7, 6} : std::vector<int>{4, 4, 3};

@@ -56,11 +56,7 @@ struct SwitchingCase {
     world.gravity = Vec<Dim>::Zero();
     world.gravity[1] = -9.81;
     x_n = testing_support::corner_block<Dim>(s, testing_support::block_counts(Dim), 0.99, 0.1, 11);
-    std::mt19937 rng(12);
-    std::uniform_real_distribution<double> speed(-0.5, 0.5);
-    v_n.resize(Dim, x_n.cols());
-    for (int k = 0; k < x_n.cols(); ++k)
-      for (int d = 0; d < Dim; ++d) v_n(d, k) = speed(rng) - (d == 1 ? 0.5 : 0.0);
+    v_n = testing_support::falling_velocities<Dim>(x_n.cols(), 12);
     world.fluid.position = x_n;
     world.fluid.velocity = v_n;
     settings.bulk.bulk_modulus = bulk_modulus;
