@@ -1,7 +1,7 @@
 // Benchmarks of one Newton iteration of the IP solver, by part: neighbours and densities,
 // gradient + Hessian assembly, factorization (full H and Schur S), solve, one line-search
 // energy evaluation; and of the Schur path's parts alone: forming S, factorizing S, solving it
-// by AMG-preconditioned CG (the pcg path). 2D at 10^3, 10^4, 10^5 particles; 3D at 10^3, 10^4
+// by AMG-preconditioned CG (the pcg path), solving a later iterate's S on an earlier factorization. 2D at 10^3, 10^4, 10^5 particles; 3D at 10^3, 10^4
 // (10^5 full H in 3D does not fit a laptop: docs/design.md §2b). Every particle is compressed
 // (the expensive case).
 // Run: ./build/ipsph_bench --benchmark_filter=Ip
@@ -155,6 +155,40 @@ void BM_IpPcgSolve(benchmark::State& state) {
     state.counters["coarse_rows_ratio"] = static_cast<double>(last.level_rows[1]) / last.level_rows[0];
 }
 
+/// A Newton iteration's solve on the previous iterate's factorization (SchurCholeskyStep's
+/// reuse): the Schur system at x + p/2 (p the Newton step at x) solved by CG preconditioned with
+/// the factorization at x. Second argument: 0 the default budget (which may not try: the solve
+/// then factorizes), 1 a budget that always tries. Compare its time with
+/// BM_IpSchurFactorization's and BM_IpFactorizeAndSolve's.
+template <int Dim>
+void BM_IpSchurReusedSolve(benchmark::State& state) {
+  NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
+  LinearSolveSettings settings;
+  if (state.range(1) == 1) settings.reuse_budget = 1e6;
+  SchurCholeskyStep solver(settings);
+  LinearSolveTimings timings;
+  solver.begin_minimization(0.0);
+  const Eigen::VectorXd p = solver.solve(f.hessian, -f.gradient, nullptr, timings);
+  const Points<Dim> moved = f.x + 0.5 * Eigen::Map<const Points<Dim>>(p.data(), Dim, f.world.fluid.size());
+  StructuredHessian later;
+  Eigen::VectorXd later_gradient;
+  f.potential.gradient(moved, later_gradient);
+  f.potential.hessian(moved, later);
+  LinearSolveTimings reused;
+  for (auto _ : state) {
+    state.PauseTiming();
+    solver.begin_minimization(0.0);
+    solver.solve(f.hessian, -f.gradient, nullptr, timings);  // the earlier iterate's factorization
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(solver.solve(later, -later_gradient, nullptr, reused).data());
+  }
+  const double iterations = static_cast<double>(state.iterations());
+  state.counters["unknowns"] = static_cast<double>(later.rows.rows());
+  state.counters["reused"] = reused.reused_solves / iterations;
+  state.counters["cg_iterations"] = static_cast<double>(reused.reuse_cg_iterations) / iterations;
+  state.counters["factorizations"] = reused.factorizations / iterations;
+}
+
 template <int Dim>
 void BM_IpLineSearchEvaluation(benchmark::State& state) {
   NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
@@ -181,7 +215,8 @@ IPSPH_IP_BENCH(3, Arg(1000)->Arg(10000));
 #define IPSPH_SCHUR_BENCH(Dim, ...)                                                                   \
   BENCHMARK(BM_IpSchurFormation<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
   BENCHMARK(BM_IpSchurFactorization<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
-  BENCHMARK(BM_IpPcgSolve<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond)
+  BENCHMARK(BM_IpPcgSolve<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
+  BENCHMARK(BM_IpSchurReusedSolve<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond)
 
 IPSPH_SCHUR_BENCH(2, 1000, 10000, 100000);
 IPSPH_SCHUR_BENCH(3, 1000, 10000);
