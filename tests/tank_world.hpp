@@ -96,6 +96,16 @@ World<Dim> tank_world(double spacing, int cells, double bulk_modulus,
   return world;
 }
 
+/// The solver tests' falling block in `world` (a tank_world of that spacing): corner_block's
+/// jittered lattice at 0.99 s (block_counts, jitter 0.1 s), falling_velocities, gravity -9.81.
+template <int Dim>
+void drop_corner_block(World<Dim>& world, double spacing, unsigned velocity_seed) {
+  world.gravity = Vec<Dim>::Zero();
+  world.gravity[1] = -9.81;
+  world.fluid.position = corner_block<Dim>(spacing, block_counts(Dim), 0.99, 0.1, 11);
+  world.fluid.velocity = falling_velocities<Dim>(world.fluid.position.cols(), velocity_seed);
+}
+
 /// A 2D scene without a file: a box tank `width` wide and `tank_height` high, water at rest up
 /// to `depth` (solver sections at their defaults).
 inline Scene still_tank_scene(const std::string& name, double width, double depth,

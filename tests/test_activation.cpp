@@ -53,12 +53,9 @@ class SwitchingProblem : public Problem {
 template <int Dim>
 struct SwitchingCase {
   explicit SwitchingCase(double bulk_modulus) : world(testing_support::tank_world<Dim>(s, 10, bulk_modulus)) {
-    world.gravity = Vec<Dim>::Zero();
-    world.gravity[1] = -9.81;
-    x_n = testing_support::corner_block<Dim>(s, testing_support::block_counts(Dim), 0.99, 0.1, 11);
-    v_n = testing_support::falling_velocities<Dim>(x_n.cols(), 12);
-    world.fluid.position = x_n;
-    world.fluid.velocity = v_n;
+    testing_support::drop_corner_block(world, s, 12);
+    x_n = world.fluid.position;
+    v_n = world.fluid.velocity;
     settings.bulk.bulk_modulus = bulk_modulus;
     settings.bulk.pattern_skin = 0.02;
     settings.bulk.pattern_margin = 0.01;

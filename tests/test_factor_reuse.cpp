@@ -19,6 +19,7 @@
 #include "energy/incremental_potential.hpp"
 #include "optim/linear_solver.hpp"
 #include "optim/projected_newton.hpp"
+#include "solvers/ip/potential_problem.hpp"
 #include "tests/tank_world.hpp"
 
 namespace ipsph {
@@ -33,12 +34,9 @@ using testing_support::flat;
 template <int Dim>
 struct TwoIterates {
   TwoIterates() : world(testing_support::tank_world<Dim>(s, 10, 2.2e9)) {
-    world.gravity = Vec<Dim>::Zero();
-    world.gravity[1] = -9.81;
-    x_n = testing_support::corner_block<Dim>(s, testing_support::block_counts(Dim), 0.99, 0.1, 11);
-    v_n = testing_support::falling_velocities<Dim>(x_n.cols(), 5);
-    world.fluid.position = x_n;
-    world.fluid.velocity = v_n;
+    testing_support::drop_corner_block(world, s, 5);
+    x_n = world.fluid.position;
+    v_n = world.fluid.velocity;
     settings.bulk.bulk_modulus = 2.2e9;
     settings.bulk.pattern_skin = 0.02;  // the solver's: rows kept within the step, weight 0 when free
     settings.bulk.pattern_margin = 0.01;
@@ -293,22 +291,10 @@ class CountingStep : public NewtonStepSolver {
   SchurCholeskyStep inner_;
 };
 
-template <int Dim>
-class PotentialProblemOf : public Problem {
- public:
-  explicit PotentialProblemOf(IncrementalPotential<Dim>& potential) : potential_(potential) {}
-  double value(const Eigen::VectorXd& x) override { return potential_.value(as_points<Dim>(x)); }
-  void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override { potential_.gradient(as_points<Dim>(x), g); }
-  void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override { potential_.hessian(as_points<Dim>(x), h); }
-
- private:
-  IncrementalPotential<Dim>& potential_;
-};
-
 TYPED_TEST(FactorReuseTest, NewtonBeginsEveryMinimizationAndStopTestAfresh) {
   constexpr int Dim = TypeParam::value;
   TwoIterates<Dim> c;
-  PotentialProblemOf<Dim> problem(*c.potential);
+  PotentialProblem<Dim> problem(*c.potential, 0.0);  // the IP solver's, no density filter
   NewtonSettings settings;
   settings.step_tolerance = 1e-7;
   auto counting = std::make_unique<CountingStep>(TwoIterates<Dim>::forced());

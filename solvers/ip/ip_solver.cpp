@@ -36,9 +36,9 @@ HessianMode hessian_mode(IpHessianModel model) {
 /// Fluid particles from which `linear = "auto"` takes the iterative path: the measured crossover
 /// of schur and pcg on the dam-break scaling states, one thread (docs/performance.md, "Iterative
 /// path"). A 3D factor fills faster, but 3D's pcg path takes more Newton iterations and about
-/// four times the CG iterations per solve, and the Schur path's iterations after a step's first
-/// solve on its first factorization: in 3D schur was ahead at every size measured, up to 94 608
-/// particles (5.1 GiB). Past 10^5 the factor's memory decides.
+/// four times the CG iterations per solve, while the Schur path's later iterations in a step
+/// solve on the step's last factorization: in 3D schur was ahead at every size measured, up to
+/// 94 608 particles (5.1 GiB). Past 10^5 the factor's memory decides.
 long pcg_crossover_particles(int dimension) { return dimension == 2 ? 30000 : 100000; }
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
