@@ -6,7 +6,9 @@
 #include <HYPRE_krylov.h>
 #include <HYPRE_parcsr_ls.h>
 #include <_hypre_parcsr_ls.h>
+#include <algorithm>
 #include <chrono>
+#include <memory>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -101,7 +103,10 @@ void configure(Amg& amg, const AmgPcgSettings& settings) {
   HYPRE_BoomerAMGSetStrongThreshold(solver, settings.strong_threshold);
 }
 
-void configure(Pcg& pcg, const AmgPcgSettings& settings, const Amg& amg) {
+/// The hierarchy's setup when it is kept from an earlier solve: nothing to do.
+HYPRE_Int keep_hierarchy(HYPRE_Solver, HYPRE_ParCSRMatrix, HYPRE_ParVector, HYPRE_ParVector) { return 0; }
+
+void configure(Pcg& pcg, const AmgPcgSettings& settings, const Amg& amg, bool kept) {
   check(HYPRE_ParCSRPCGCreate(MPI_COMM_WORLD, &pcg.handle), "ParCSRPCGCreate");
   HYPRE_Solver solver = pcg.handle;
   HYPRE_PCGSetMaxIter(solver, settings.max_iterations);
@@ -109,41 +114,196 @@ void configure(Pcg& pcg, const AmgPcgSettings& settings, const Amg& amg) {
   HYPRE_PCGSetAbsoluteTol(solver, settings.absolute_tolerance);
   HYPRE_PCGSetTwoNorm(solver, 1);
   HYPRE_PCGSetPrintLevel(solver, 0);
-  HYPRE_ParCSRPCGSetPrecond(solver, HYPRE_BoomerAMGSolve, HYPRE_BoomerAMGSetup, amg.handle);
+  HYPRE_ParCSRPCGSetPrecond(solver, HYPRE_BoomerAMGSolve, kept ? keep_hierarchy : HYPRE_BoomerAMGSetup,
+                            amg.handle);
+}
+
+hypre_ParAMGData* amg_data(const Amg& amg) {
+  return static_cast<hypre_ParAMGData*>(static_cast<void*>(amg.handle));
+}
+
+/// The smoother's l1 norms on the finest level (the l1 Gauss-Seidel divides by them), computed
+/// from A as the setup computed them from its own matrix (hypre 2.26: option 4, with the C/F
+/// marker where the relaxation is ordered by it). The coarse levels keep theirs.
+void refresh_finest_norms(const Amg& amg, HYPRE_ParCSRMatrix A) {
+  hypre_ParAMGData* data = amg_data(amg);
+  hypre_Vector** norms = hypre_ParAMGDataL1Norms(data);
+  if (norms == nullptr || norms[0] == nullptr) return;  // a smoother without them
+  HYPRE_Int* marker = nullptr;
+  hypre_IntArray** markers = hypre_ParAMGDataCFMarkerArray(data);
+  if (hypre_ParAMGDataRelaxOrder(data) && markers != nullptr && markers[0] != nullptr)
+    marker = hypre_IntArrayData(markers[0]);
+  HYPRE_Real* fresh = nullptr;
+  check(hypre_ParCSRComputeL1Norms(static_cast<hypre_ParCSRMatrix*>(static_cast<void*>(A)), 4, marker, &fresh),
+        "ParCSRComputeL1Norms");
+  std::copy(fresh, fresh + hypre_VectorSize(norms[0]), hypre_VectorData(norms[0]));
+  hypre_TFree(fresh, HYPRE_MEMORY_HOST);
+}
+
+/// A kept hierarchy outlives the matrix and vectors of the solve that used it: its finest level
+/// must not point at them (the next solve sets its own before any use).
+void detach_finest_level(const Amg& amg) {
+  hypre_ParAMGData* data = amg_data(amg);
+  if (hypre_ParAMGDataAArray(data)) hypre_ParAMGDataAArray(data)[0] = nullptr;
+  if (hypre_ParAMGDataFArray(data)) hypre_ParAMGDataFArray(data)[0] = nullptr;
+  if (hypre_ParAMGDataUArray(data)) hypre_ParAMGDataUArray(data)[0] = nullptr;
 }
 
 }  // namespace
 
+struct AmgPcgSolver::Kept {
+  Amg amg;
+  std::vector<int> rows;      // the names of the rows it was set up for
+  Eigen::VectorXd diagonal;   // the last matrix's diagonal on those rows
+  int lowest = 0;             // position[name - lowest]: a name's row in it, or -1
+  std::vector<int> position;  // (empty: the names spread too wide for a table)
+  // CG iterations of a solve on a fresh hierarchy: the larger of the solve that set it up and
+  // the first one on it after (a setup's own right-hand side may be an easy one).
+  int reference_iterations = 0;
+  int solves = 0;             // on it, the one that set it up included
+  int last_iterations = 0;    // CG iterations of the last solve on it
+  bool last_converged = true;
+
+  void tabulate() {
+    const auto [low, high] = std::minmax_element(rows.begin(), rows.end());
+    const long range = static_cast<long>(*high) - *low + 1;
+    position.clear();
+    if (range > 8 * static_cast<long>(rows.size()) + 1024) return;
+    lowest = *low;
+    position.assign(range, -1);
+    for (size_t k = 0; k < rows.size(); ++k) position[rows[k] - lowest] = static_cast<int>(k);
+  }
+
+  /// Each of `names`' row in the hierarchy, when they are its rows less a few, in its order
+  /// (strictly increasing positions); false otherwise.
+  bool embeds(const std::vector<int>& names, std::vector<int>& at) const {
+    if (position.empty() || names.size() >= rows.size()) return false;
+    at.resize(names.size());
+    int last = -1;
+    for (size_t k = 0; k < names.size(); ++k) {
+      const long slot = static_cast<long>(names[k]) - lowest;
+      if (slot < 0 || slot >= static_cast<long>(position.size()) || position[slot] <= last) return false;
+      at[k] = last = position[slot];
+    }
+    return true;
+  }
+};
+
+namespace {
+
+/// A on the hierarchy's rows: row k of A becomes row at[k] (at increasing), and a row that has
+/// left is decoupled with its last diagonal. Full storage, column-major, sorted columns.
+Eigen::SparseMatrix<double> embed(const Eigen::SparseMatrix<double>& A, const std::vector<int>& at,
+                                  const Eigen::VectorXd& diagonal) {
+  const int n = static_cast<int>(diagonal.size());
+  std::vector<int> source(n, -1);
+  for (size_t k = 0; k < at.size(); ++k) source[at[k]] = static_cast<int>(k);
+  Eigen::SparseMatrix<double> E(n, n);
+  E.resizeNonZeros(A.nonZeros() + (n - A.rows()));
+  int* outer = E.outerIndexPtr();
+  int* inner = E.innerIndexPtr();
+  double* value = E.valuePtr();
+  int q = 0;
+  for (int c = 0; c < n; ++c) {
+    outer[c] = q;
+    if (source[c] < 0) {
+      inner[q] = c, value[q++] = diagonal[c];
+      continue;
+    }
+    for (int p = A.outerIndexPtr()[source[c]]; p < A.outerIndexPtr()[source[c] + 1]; ++p)
+      inner[q] = at[A.innerIndexPtr()[p]], value[q++] = A.valuePtr()[p];
+  }
+  outer[n] = q;
+  return E;
+}
+
+/// The rows of each level, finest first, from hypre's own AMG data (its internal header: the
+/// public HYPRE_BoomerAMGGetGridHierarchy of hypre 2.26 leaks a work array at every call). The
+/// finest is given: a kept hierarchy's setup, skipped, does not set it.
+std::vector<int> level_rows(const Amg& amg, int finest) {
+  const hypre_ParAMGData* data = amg_data(amg);
+  std::vector<int> rows{finest};
+  for (int l = 1; l < hypre_ParAMGDataNumLevels(data); ++l)
+    rows.push_back(static_cast<int>(hypre_ParCSRMatrixGlobalNumRows(hypre_ParAMGDataAArray(data)[l])));
+  return rows;
+}
+
+}  // namespace
+
+AmgPcgSolver::Fit AmgPcgSolver::fit_of(const std::vector<int>& rows, const AmgPcgSettings& settings,
+                                       std::vector<int>& at) const {
+  if (!kept_ || !kept_->last_converged ||
+      kept_->last_iterations > settings.reuse_growth * std::max(kept_->reference_iterations, 4))
+    return Fit::none;
+  if (rows == kept_->rows) return Fit::same;
+  // The hierarchy's rows less a few that left, in its order: embedded, decoupled there.
+  const double left = static_cast<double>(kept_->rows.size()) - static_cast<double>(rows.size());
+  if (left <= settings.reuse_changed_rows * static_cast<double>(rows.size()) && kept_->embeds(rows, at))
+    return Fit::embedded;
+  return Fit::none;
+}
+
+AmgPcgSolver::AmgPcgSolver() = default;
+AmgPcgSolver::~AmgPcgSolver() = default;
+void AmgPcgSolver::forget() { kept_.reset(); }
+
 AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::VectorXd& b,
                            Eigen::VectorXd& x, const AmgPcgSettings& settings) {
+  AmgPcgSettings once = settings;
+  once.reuse_hierarchy = false;
+  return AmgPcgSolver().solve(A, {}, b, x, once);
+}
+
+AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std::vector<int>& rows,
+                                 const Eigen::VectorXd& b, Eigen::VectorXd& x, const AmgPcgSettings& settings) {
   if (!(settings.absolute_tolerance > 0)) throw std::invalid_argument("AMG-PCG needs a tolerance > 0");
   if (settings.aggressive_levels < 0)
     throw std::invalid_argument("AMG-PCG needs aggressive_levels >= 0");
+  if (!rows.empty() && static_cast<long>(rows.size()) != A.rows())
+    throw std::invalid_argument("AMG-PCG: one name per row of A, or none");
   ensure_parallel_runtime();
   int ranks = 1;
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
   if (ranks != 1)  // every rank would claim all rows
     throw std::runtime_error("the pcg linear solve runs on one MPI rank (not distributed yet)");
+  const bool named = settings.reuse_hierarchy && !rows.empty();
+  std::vector<int> at;
+  const Fit fit = named ? fit_of(rows, settings, at) : Fit::none;
+  const bool embedded = fit == Fit::embedded, reuse = fit != Fit::none;
   AmgPcgReport report;
+  report.reused_hierarchy = reuse;
   auto start = Clock::now();
-  std::vector<HYPRE_BigInt> indices(b.size());
+  Eigen::SparseMatrix<double> embedded_matrix;
+  Eigen::VectorXd embedded_b, embedded_x;
+  if (embedded) {
+    embedded_matrix = embed(A, at, kept_->diagonal);
+    embedded_b.setZero(embedded_matrix.rows());
+    embedded_x.setZero(embedded_matrix.rows());
+    for (size_t k = 0; k < at.size(); ++k) embedded_b[at[k]] = b[k], embedded_x[at[k]] = x[k];
+  }
+  const Eigen::SparseMatrix<double>& matrix_in = embedded ? embedded_matrix : A;
+  const Eigen::VectorXd& b_in = embedded ? embedded_b : b;
+  Eigen::VectorXd& x_in = embedded ? embedded_x : x;
+  std::vector<HYPRE_BigInt> indices(b_in.size());
   std::iota(indices.begin(), indices.end(), 0);
   IjMatrix ij_matrix;
   IjVector ij_rhs, ij_solution;
-  const HYPRE_ParCSRMatrix matrix = fill(ij_matrix, A);
-  const HYPRE_ParVector rhs = fill(ij_rhs, b, indices), solution = fill(ij_solution, x, indices);
-  Amg amg;
+  const HYPRE_ParCSRMatrix matrix = fill(ij_matrix, matrix_in);
+  const HYPRE_ParVector rhs = fill(ij_rhs, b_in, indices), solution = fill(ij_solution, x_in, indices);
+  // Declared after the matrix and vectors: a hierarchy that is not kept goes before them.
+  std::unique_ptr<Kept> fresh;
+  if (!reuse) {
+    kept_.reset();
+    fresh = std::make_unique<Kept>();
+    configure(fresh->amg, settings);
+  }
+  Kept& hierarchy = reuse ? *kept_ : *fresh;
   Pcg pcg;
-  configure(amg, settings);
-  configure(pcg, settings, amg);
+  configure(pcg, settings, hierarchy.amg, reuse);
+  if (reuse) refresh_finest_norms(hierarchy.amg, matrix);
   check(HYPRE_ParCSRPCGSetup(pcg.handle, matrix, rhs, solution), "PCG setup");
   report.setup_s = seconds_since(start);
-  // The hierarchy's sizes from hypre's own AMG data (its internal header: the public
-  // HYPRE_BoomerAMGGetGridHierarchy of hypre 2.26 leaks a work array at every call).
-  const auto* data = static_cast<const hypre_ParAMGData*>(static_cast<void*>(amg.handle));
-  for (int l = 0; l < hypre_ParAMGDataNumLevels(data); ++l)
-    report.level_rows.push_back(
-        static_cast<int>(hypre_ParCSRMatrixGlobalNumRows(hypre_ParAMGDataAArray(data)[l])));
+  report.level_rows = level_rows(hierarchy.amg, static_cast<int>(matrix_in.rows()));
 
   start = Clock::now();
   // A solve that stops at the iteration cap returns an error flag: reported, not thrown.
@@ -152,12 +312,25 @@ AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::Ve
   HYPRE_Int iterations = 0, converged = 0;
   HYPRE_PCGGetNumIterations(pcg.handle, &iterations);
   HYPRE_PCGGetConverged(pcg.handle, &converged);
-  check(HYPRE_IJVectorGetValues(ij_solution.handle, static_cast<HYPRE_Int>(x.size()), indices.data(), x.data()),
+  check(HYPRE_IJVectorGetValues(ij_solution.handle, static_cast<HYPRE_Int>(x_in.size()), indices.data(), x_in.data()),
         "IJVectorGetValues");
+  if (embedded)
+    for (size_t k = 0; k < at.size(); ++k) x[k] = embedded_x[at[k]];
   report.iterations = iterations;
   report.residual_norm = (b - A * x).norm();
   report.converged = converged != 0 || report.residual_norm <= settings.absolute_tolerance;
   report.solve_s = seconds_since(start);
+
+  hierarchy.last_iterations = iterations;
+  hierarchy.last_converged = report.converged;
+  hierarchy.diagonal = matrix_in.diagonal();
+  if (hierarchy.solves++ < 2) hierarchy.reference_iterations = std::max(hierarchy.reference_iterations, iterations);
+  if (named && !reuse) {
+    fresh->rows = rows;
+    fresh->tabulate();
+    kept_ = std::move(fresh);
+  }
+  if (kept_) detach_finest_level(kept_->amg);
   return report;
 }
 

@@ -7,6 +7,7 @@
 // (the IJ interface already takes row ranges).
 
 #include <Eigen/Sparse>
+#include <memory>
 #include <vector>
 
 namespace ipsph {
@@ -24,6 +25,15 @@ struct AmgPcgSettings {
   // 3x on the 2D scaling states at 10^4-10^5 rows; CG then takes from 2 fewer to 8 more
   // iterations per solve in 2D (12 more in 3D). 0 is the plain HMIS hierarchy.
   int aggressive_levels = 1;
+  // AmgPcgSolver only: keep the hierarchy for the next solve on the same rows, and set up
+  // afresh after a solve on a kept one took more than reuse_growth times the CG iterations of
+  // the first two solves on it (the larger; at least 4). 1.25: on the 2D scaling state at 10^5
+  // rows a setup costs about as much as 6 CG iterations of about 20 (docs/performance.md).
+  bool reuse_hierarchy = false;
+  double reuse_growth = 1.25;
+  // ... and on those rows less some that left, at most this fraction of the new rows (the left
+  // rows are then decoupled rows of the hierarchy's finest level).
+  double reuse_changed_rows = 0.02;
 };
 
 struct AmgPcgReport {
@@ -33,6 +43,7 @@ struct AmgPcgReport {
   double setup_s = 0;        // copying A into hypre and the AMG hierarchy
   double solve_s = 0;        // the CG iterations
   std::vector<int> level_rows;  // rows of each level of the AMG hierarchy, finest first
+  bool reused_hierarchy = false;  // the V-cycles ran on a hierarchy set up by an earlier solve
 };
 
 /// Solves A x = b; x holds the start on entry (a warm start), the result on return. A is
@@ -41,5 +52,39 @@ struct AmgPcgReport {
 /// std::runtime_error.
 AmgPcgReport solve_amg_pcg(const Eigen::SparseMatrix<double>& A, const Eigen::VectorXd& b,
                            Eigen::VectorXd& x, const AmgPcgSettings& settings);
+
+/// AMG-preconditioned CG that may keep its hierarchy from one solve to the next
+/// (AmgPcgSettings::reuse_hierarchy): a later solve whose rows carry the same names, in the same
+/// order, runs its V-cycles on the kept coarse levels and interpolation, with its own matrix on
+/// the finest level (smoother, residuals, and the smoother's l1 norms recomputed from it). That
+/// is still a symmetric positive definite preconditioner of the new matrix, only a less exact
+/// one; CG's stop is the same. Without names (empty `rows`), or once the rows or their order
+/// differ, or after a solve that stopped at the cap or took too many iterations, it sets up
+/// afresh, which is what solve_amg_pcg does at every call.
+class AmgPcgSolver {
+ public:
+  AmgPcgSolver();
+  ~AmgPcgSolver();
+  AmgPcgSolver(const AmgPcgSolver&) = delete;
+  AmgPcgSolver& operator=(const AmgPcgSolver&) = delete;
+
+  /// As solve_amg_pcg; `rows` names A's rows (one tag each) across solves, or is empty.
+  AmgPcgReport solve(const Eigen::SparseMatrix<double>& A, const std::vector<int>& rows,
+                     const Eigen::VectorXd& b, Eigen::VectorXd& x, const AmgPcgSettings& settings);
+  /// The next solve sets up afresh.
+  void forget();
+  bool holds_hierarchy() const { return kept_ != nullptr; }
+
+ public:
+  struct Kept;  // the hierarchy and the rows it was set up for (amg_pcg.cpp)
+
+ private:
+  enum class Fit { none, same, embedded };
+  /// How the kept hierarchy fits a solve on `rows`: not (set up afresh), on the same rows, or
+  /// on its rows less a few (`at`: each row's row in the hierarchy).
+  Fit fit_of(const std::vector<int>& rows, const AmgPcgSettings& settings, std::vector<int>& at) const;
+
+  std::unique_ptr<Kept> kept_;
+};
 
 }  // namespace ipsph

@@ -530,7 +530,9 @@ std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& nam
                                                           const LinearSolveSettings& settings) {
   if (name == "full") return std::make_unique<FullCholeskyStep>();
   if (name == "schur") return std::make_unique<SchurCholeskyStep>(settings);
-  if (name == "pcg") return std::make_unique<PcgStep>(settings.pcg_row_tolerance, settings.pcg_max_iterations);
+  if (name == "pcg")
+    return std::make_unique<PcgStep>(settings.pcg_row_tolerance, settings.pcg_max_iterations,
+                                     settings.reuse_preconditioner);
   throw std::invalid_argument("unknown linear solve '" + name + "' (expected full, schur or pcg)");
 }
 

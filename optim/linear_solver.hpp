@@ -42,6 +42,10 @@ struct LinearSolveTimings {
   int reused_solves = 0;
   long reuse_cg_iterations = 0;
   int reuse_fallbacks = 0;
+  // The iterative path's AMG hierarchies: solves that set one up, and solves that ran on one an
+  // earlier solve had set up (LinearSolveSettings::reuse_preconditioner).
+  int amg_setups = 0;
+  int amg_reused_solves = 0;
 
   /// Adds another solver's work (the last_* sizes stay this one's).
   void add(const LinearSolveTimings& o) {
@@ -59,6 +63,8 @@ struct LinearSolveTimings {
     reused_solves += o.reused_solves;
     reuse_cg_iterations += o.reuse_cg_iterations;
     reuse_fallbacks += o.reuse_fallbacks;
+    amg_setups += o.amg_setups;
+    amg_reused_solves += o.amg_reused_solves;
   }
 };
 
@@ -175,6 +181,8 @@ struct LinearSolveSettings {
   // The PCG step's RMS residual per active row of the reduced system (optim/pcg_step.hpp).
   double pcg_row_tolerance = 1e-6;
   int pcg_max_iterations = 500;
+  // The PCG step keeps its AMG hierarchy for later solves on the same rows (optim/amg_pcg.hpp).
+  bool reuse_preconditioner = true;
   // The Schur path's solves on an earlier factorization (SchurCholeskyStep): on or off, the
   // accuracy asked of the step, relative to |p|_inf, and the CG's budget as a fraction of the
   // cost of a factorization.
@@ -202,8 +210,8 @@ class NewtonStepSolver {
   /// The fill-reducing ordering carried from solve to solve, across minimizations (empty for a
   /// method without one), and its restoration into a fresh solver: a resumed run then takes the
   /// steps of the uninterrupted one. It is all the direct methods carry from one time step to
-  /// the next; the pcg path's warm start is not restored, so a resumed pcg run agrees with the
-  /// uninterrupted one to CG's tolerance, not bit for bit. Forgetting it is for rows whose tags
+  /// the next; the pcg path's warm start and AMG hierarchy are not restored, so a resumed pcg
+  /// run agrees with the uninterrupted one to CG's tolerance, not bit for bit. Forgetting it is for rows whose tags
   /// changed meaning (the particles were renumbered).
   /// A new minimization begins: its matrices belong to another potential (another time step),
   /// so nothing of the last one's may serve it. Its Newton steps are judged on |p|_inf against

@@ -8,8 +8,8 @@
 
 namespace ipsph {
 
-PcgStep::PcgStep(double row_tolerance, int max_iterations)
-    : row_tolerance_(row_tolerance), max_iterations_(max_iterations) {
+PcgStep::PcgStep(double row_tolerance, int max_iterations, bool reuse_preconditioner)
+    : row_tolerance_(row_tolerance), max_iterations_(max_iterations), reuse_preconditioner_(reuse_preconditioner) {
   if (!(row_tolerance > 0) || !std::isfinite(row_tolerance))
     throw std::invalid_argument("the PCG step needs a row tolerance > 0");
 }
@@ -29,12 +29,14 @@ Eigen::VectorXd PcgStep::reduced_solve(const Eigen::VectorXd& rhs, long rows,
   AmgPcgSettings settings;
   settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(m));
   settings.max_iterations = max_iterations_;
+  settings.reuse_hierarchy = reuse_preconditioner_;
   Eigen::VectorXd lambda = warm_start(rows);
   const auto expanding = StopwatchClock::now();
   const Eigen::SparseMatrix<double> whole = whole_schur_matrix(system_);  // hypre reads whole rows
   timings.factorization_s += seconds_since(expanding);
-  const AmgPcgReport report = solve_amg_pcg(whole, schur_rhs(system_, rhs), lambda, settings);
+  const AmgPcgReport report = amg_.solve(whole, tags_, schur_rhs(system_, rhs), lambda, settings);
   timings.factorization_s += report.setup_s;
+  ++(report.reused_hierarchy ? timings.amg_reused_solves : timings.amg_setups);
   timings.solve_s += report.solve_s;
   timings.last_size = m;
   timings.last_nonzeros = system_.S.nonZeros();
@@ -48,6 +50,9 @@ Eigen::VectorXd PcgStep::solve(const StructuredHessian& h, const Eigen::VectorXd
                                Eigen::VectorXd* multipliers, LinearSolveTimings& timings) {
   const auto forming = StopwatchClock::now();
   form_schur_system(h, system_);
+  tags_.clear();
+  if (static_cast<long>(h.row_owner.size()) == h.rows.rows())
+    for (const int k : system_.active) tags_.push_back(h.row_owner[k]);
   timings.factorization_s += seconds_since(forming);
   const long rows = h.weights.size();
   const Eigen::VectorXd lambda = system_.size() > 0 ? reduced_solve(rhs, rows, timings) : Eigen::VectorXd();

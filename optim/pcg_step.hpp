@@ -7,6 +7,9 @@
 // A row of R is dJ_i/dx, so the residual is an error in the predicted volume ratio of the
 // step: the IP solver ties row_tolerance to the density tolerance (docs/scenes.md).
 // Warm start: lambda starts from the previous solve's multipliers on the rows active in both.
+// The AMG hierarchy is kept from solve to solve, across Newton iterations and time steps, while
+// S's rows are those it was set up for, named by their owners (optim/amg_pcg.hpp:
+// AmgPcgSolver; `reuse_preconditioner`).
 
 #include <string>
 #include <vector>
@@ -20,10 +23,12 @@ namespace ipsph {
 class PcgStep : public NewtonStepSolver {
  public:
   /// row_tolerance > 0: RMS residual per active row of S lambda = R_a B^{-1} rhs.
-  explicit PcgStep(double row_tolerance, int max_iterations = 500);
+  explicit PcgStep(double row_tolerance, int max_iterations = 500, bool reuse_preconditioner = true);
   std::string name() const override { return "pcg"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+  /// The rows' owners changed meaning (renumbered particles): the kept hierarchy goes.
+  void forget_ordering() override { amg_.forget(); }
 
  private:
   /// The previous multipliers on the active rows (0 where none, or if the rows changed).
@@ -33,6 +38,9 @@ class PcgStep : public NewtonStepSolver {
 
   double row_tolerance_;
   int max_iterations_;
+  bool reuse_preconditioner_;
+  AmgPcgSolver amg_;
+  std::vector<int> tags_;  // the owners of S's rows (empty: the Hessian names none)
   SchurSystem system_;
   Eigen::VectorXd previous_;  // multipliers of every row of the last solve (0: inactive)
 };

@@ -119,6 +119,7 @@ struct IpSettings {
   double pcg_tolerance = 0.001;  // pcg: RMS residual per row of the reduced system / density_tolerance
   bool reuse_factorization = true;  // schur: solve on the step's last factorization where CG can
   double reuse_accuracy = 0.001;    // ... to this fraction of the step's size
+  bool reuse_preconditioner = true;  // pcg: keep the AMG hierarchy while S's rows stay the same
   IpStartPoint start_point = IpStartPoint::inertial;
   IpMinimizer minimizer = IpMinimizer::newton;  // lbfgs: NLopt, for comparison
   IpBulkModel bulk_model = IpBulkModel::nonlinear;  // linearized: J about x^n (Xie et al. 2023)

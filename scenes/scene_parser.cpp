@@ -224,7 +224,7 @@ class SceneParser {
          "density_tolerance", "max_iterations", "on_max_iterations", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
          "neighbor_skin", "search_skin", "pattern_skin", "pattern_margin", "predict_activations", "activation_threshold", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "reversal_step", "extrapolation_step", "bulk_model",
-         "pcg_tolerance", "reuse_factorization", "reuse_accuracy"});
+         "pcg_tolerance", "reuse_factorization", "reuse_accuracy", "reuse_preconditioner"});
     reader.number("dt", settings.dt, Bound::positive);
     reader.choice("hessian", settings.hessian, ip_hessian_words);
     reader.choice("linear", settings.linear, ip_linear_words);
@@ -249,6 +249,7 @@ class SceneParser {
     reader.number("pcg_tolerance", settings.pcg_tolerance, Bound::positive);
     reader.boolean("reuse_factorization", settings.reuse_factorization);
     reader.number("reuse_accuracy", settings.reuse_accuracy, Bound::positive);
+    reader.boolean("reuse_preconditioner", settings.reuse_preconditioner);
     reader.integer("max_iterations", settings.max_iterations, 1);
     reader.choice("on_max_iterations", settings.on_max_iterations, on_iteration_cap_words);
     reader.number("barrier_distance", settings.barrier_distance, Bound::non_negative);

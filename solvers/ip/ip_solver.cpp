@@ -89,12 +89,13 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
 }
 
 /// The PCG step's tolerance (a residual in the volume ratio per row, a fraction of eps_rho) and
-/// the Schur path's solves on an earlier factorization.
+/// kept AMG hierarchy, and the Schur path's solves on an earlier factorization.
 LinearSolveSettings linear_settings(const Scene& scene) {
   LinearSolveSettings settings;
   settings.pcg_row_tolerance = scene.ip.pcg_tolerance * scene.ip.density_tolerance;
   settings.reuse_factorization = scene.ip.reuse_factorization;
   settings.reuse_accuracy = scene.ip.reuse_accuracy;
+  settings.reuse_preconditioner = scene.ip.reuse_preconditioner;
   return settings;
 }
 
@@ -474,6 +475,8 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                        {"reused_factorization_solves", stats_.reused_solves},
                        {"reuse_cg_iterations", stats_.reuse_cg_iterations},
                        {"reuse_fallbacks", stats_.reuse_fallbacks},
+                       {"amg_setups", stats_.amg_setups},
+                       {"amg_reused_solves", stats_.amg_reused_solves},
                        {"line_search_s", stats_.line_search_s}};
   summary["ip"] = {{"dt", dt_},
                    {"hessian", to_string(settings_.hessian)},
