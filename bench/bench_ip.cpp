@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 #include "bench/bench_common.hpp"
 #include "energy/incremental_potential.hpp"
@@ -119,7 +120,9 @@ void BM_IpSchurFactorization(benchmark::State& state) {
 
 /// The iterative path's solve of S lambda = R_a B^-1 rhs alone: the AMG setup and CG from a cold
 /// start, at the pcg path's default stop (RMS row residual 1e-6). Second argument: BoomerAMG's
-/// levels of aggressive coarsening (1 the default, 0 the plain HMIS hierarchy).
+/// levels of aggressive coarsening (1 the default, 0 the plain HMIS hierarchy), or 2: the default
+/// hierarchy kept from a solve before the timed loop (AmgPcgSolver, as the pcg path keeps it
+/// while S's rows stay), so that only the copy into hypre and CG are timed.
 template <int Dim>
 void BM_IpPcgSolve(benchmark::State& state) {
   NewtonFixture<Dim> f(static_cast<int>(state.range(0)));
@@ -128,13 +131,26 @@ void BM_IpPcgSolve(benchmark::State& state) {
   const Eigen::VectorXd b = schur_rhs(system, -f.gradient);
   AmgPcgSettings settings;
   settings.absolute_tolerance = 1e-6 * std::sqrt(static_cast<double>(system.size()));
-  settings.aggressive_levels = static_cast<int>(state.range(1));
+  const bool kept = state.range(1) == 2;
+  settings.aggressive_levels = kept ? 1 : static_cast<int>(state.range(1));
+  settings.reuse_hierarchy = kept;
   AmgPcgReport total, last;
   ensure_parallel_runtime();  // MPI's start, once per process, outside the timed loop
   const Eigen::SparseMatrix<double> S = whole_schur_matrix(system);
+  std::vector<int> rows(system.size());
+  std::iota(rows.begin(), rows.end(), 0);
+  AmgPcgSolver solver;
+  if (kept) {
+    Eigen::VectorXd lambda = Eigen::VectorXd::Zero(system.size());
+    solver.solve(S, rows, b, lambda, settings);
+  }
   for (auto _ : state) {
     Eigen::VectorXd lambda = Eigen::VectorXd::Zero(system.size());
-    const AmgPcgReport report = solve_amg_pcg(S, b, lambda, settings);
+    const AmgPcgReport report = solver.solve(S, rows, b, lambda, settings);
+    if (kept && !report.reused_hierarchy) {
+      state.SkipWithError("the hierarchy was not kept");
+      break;
+    }
     if (!report.converged) {
       state.SkipWithError("CG did not converge");
       break;
@@ -215,7 +231,7 @@ IPSPH_IP_BENCH(3, Arg(1000)->Arg(10000));
 #define IPSPH_SCHUR_BENCH(Dim, ...)                                                                   \
   BENCHMARK(BM_IpSchurFormation<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
   BENCHMARK(BM_IpSchurFactorization<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
-  BENCHMARK(BM_IpPcgSolve<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond); \
+  BENCHMARK(BM_IpPcgSolve<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1, 2}})->Unit(benchmark::kMillisecond); \
   BENCHMARK(BM_IpSchurReusedSolve<Dim>)->ArgsProduct({{__VA_ARGS__}, {0, 1}})->Unit(benchmark::kMillisecond)
 
 IPSPH_SCHUR_BENCH(2, 1000, 10000, 100000);
