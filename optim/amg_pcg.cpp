@@ -133,11 +133,13 @@ void refresh_finest_norms(const Amg& amg, HYPRE_ParCSRMatrix A) {
   hypre_IntArray** markers = hypre_ParAMGDataCFMarkerArray(data);
   if (hypre_ParAMGDataRelaxOrder(data) && markers != nullptr && markers[0] != nullptr)
     marker = hypre_IntArrayData(markers[0]);
+  auto* matrix = static_cast<hypre_ParCSRMatrix*>(static_cast<void*>(A));
+  if (hypre_ParCSRMatrixNumRows(matrix) != hypre_VectorSize(norms[0]))
+    throw std::logic_error("AMG-PCG: a kept hierarchy's finest level has another size");
   HYPRE_Real* fresh = nullptr;
-  check(hypre_ParCSRComputeL1Norms(static_cast<hypre_ParCSRMatrix*>(static_cast<void*>(A)), 4, marker, &fresh),
-        "ParCSRComputeL1Norms");
+  check(hypre_ParCSRComputeL1Norms(matrix, 4, marker, &fresh), "ParCSRComputeL1Norms");
   std::copy(fresh, fresh + hypre_VectorSize(norms[0]), hypre_VectorData(norms[0]));
-  hypre_TFree(fresh, HYPRE_MEMORY_HOST);
+  hypre_TFree(fresh, hypre_ParCSRMatrixMemoryLocation(matrix));
 }
 
 /// A kept hierarchy outlives the matrix and vectors of the solve that used it: its finest level
@@ -163,6 +165,15 @@ struct AmgPcgSolver::Kept {
   int solves = 0;             // on it, the one that set it up included
   int last_iterations = 0;    // CG iterations of the last solve on it
   bool last_converged = true;
+
+  void record(int iterations, bool converged, Eigen::VectorXd finest_diagonal, bool embedded) {
+    last_iterations = iterations;
+    last_converged = converged;
+    diagonal = std::move(finest_diagonal);
+    // The reference: the setup's solve and the next, if that was on the same rows (an embedded
+    // solve's count is the kept hierarchy's, not a fresh one's).
+    if (solves++ < 2 && !embedded) reference_iterations = std::max(reference_iterations, iterations);
+  }
 
   void tabulate() {
     const auto [low, high] = std::minmax_element(rows.begin(), rows.end());
@@ -270,6 +281,7 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   std::vector<int> at;
   const Fit fit = named ? fit_of(rows, settings, at) : Fit::none;
   const bool embedded = fit == Fit::embedded, reuse = fit != Fit::none;
+  if (!reuse) kept_.reset();  // before the new matrix is copied: the peak holds one hierarchy
   AmgPcgReport report;
   report.reused_hierarchy = reuse;
   auto start = Clock::now();
@@ -293,7 +305,6 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   // Declared after the matrix and vectors: a hierarchy that is not kept goes before them.
   std::unique_ptr<Kept> fresh;
   if (!reuse) {
-    kept_.reset();
     fresh = std::make_unique<Kept>();
     configure(fresh->amg, settings);
   }
@@ -321,10 +332,7 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   report.converged = converged != 0 || report.residual_norm <= settings.absolute_tolerance;
   report.solve_s = seconds_since(start);
 
-  hierarchy.last_iterations = iterations;
-  hierarchy.last_converged = report.converged;
-  hierarchy.diagonal = matrix_in.diagonal();
-  if (hierarchy.solves++ < 2) hierarchy.reference_iterations = std::max(hierarchy.reference_iterations, iterations);
+  hierarchy.record(iterations, report.converged, matrix_in.diagonal(), embedded);
   if (named && !reuse) {
     fresh->rows = rows;
     fresh->tabulate();

@@ -27,7 +27,7 @@ struct AmgPcgSettings {
   int aggressive_levels = 1;
   // AmgPcgSolver only: keep the hierarchy for the next solve on the same rows, and set up
   // afresh after a solve on a kept one took more than reuse_growth times the CG iterations of
-  // the first two solves on it (the larger; at least 4). 1.25: on the 2D scaling state at 10^5
+  // the first two solves on it (the larger, the second only if on the same rows; at least 4). 1.25: on the 2D scaling state at 10^5
   // rows a setup costs about as much as 6 CG iterations of about 20 (docs/performance.md).
   bool reuse_hierarchy = false;
   double reuse_growth = 1.25;

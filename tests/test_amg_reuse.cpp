@@ -8,7 +8,8 @@
 //  (c) a row that joined, rows in another order, too many rows that left, no names, forget(),
 //      a solve that took too many iterations or stopped at the cap each set up afresh;
 //  (d) on the IP solver's pcg path the hierarchy is kept across Newton iterations and steps,
-//      with the Newton iterations and the compression of a run that sets up at every solve.
+//      with the Newton iterations and the compression of a run that sets up at every solve
+//      (rows that left, the embedded case, are (b)'s).
 
 #include <gtest/gtest.h>
 
@@ -130,6 +131,17 @@ TEST(AmgReuse, AChangedMatrixOnTheSameRowsIsSolvedToTheTolerance) {
   EXPECT_LT(error_against_direct(changed, b, x), 1e-6);
   // Another matrix's coarse levels cost some iterations, not many.
   EXPECT_LE(kept.iterations, 2 * fresh.iterations + 5);
+  // A larger diagonal (as a row's weight change gives S): the smoother divides by the new one.
+  // With the setup's l1 norms kept instead, it over-relaxes and CG stops unconverged.
+  for (const double shift : {5.0, 50.0}) {
+    Eigen::SparseMatrix<double> shifted = A;
+    for (int k = 0; k < shifted.rows(); ++k) shifted.coeffRef(k, k) += shift;
+    x.setZero();
+    const AmgPcgReport report = solver.solve(shifted, names_of(A.rows()), b, x, settings);
+    EXPECT_TRUE(report.reused_hierarchy) << shift;
+    EXPECT_TRUE(report.converged) << shift;
+    EXPECT_LE((shifted * x - b).norm(), settings.absolute_tolerance) << shift;
+  }
 }
 
 TEST(AmgReuse, RowsThatLeftAreDecoupledRowsOfTheKeptHierarchy) {
@@ -138,7 +150,7 @@ TEST(AmgReuse, RowsThatLeftAreDecoupledRowsOfTheKeptHierarchy) {
   const AmgPcgSettings settings = reusing(1e-8);
   Eigen::VectorXd x = Eigen::VectorXd::Zero(A.rows());
   solver.solve(A, names_of(A.rows(), 100), Eigen::VectorXd::Ones(A.rows()), x, settings);
-  // 1 % of the rows leave, from the middle and both ends: the names of the others keep their order.
+  // 8 of the 2 304 rows leave, from the middle and both ends: the others keep their order.
   std::vector<int> kept_rows;
   const Eigen::SparseMatrix<double> B = without(grid_matrix(side, 3), {0, 700, 701, 1500, 1777, 2000, 2100, 2303}, kept_rows);
   std::vector<int> names;
@@ -220,19 +232,20 @@ TEST(AmgReuse, OtherRowsAndSlowSolvesSetUpAfresh) {
   EXPECT_THROW(solver.solve(A, names_of(n - 1), b, x, settings), std::invalid_argument);
 }
 
-/// The dam break at a spacing that gives a few thousand rows, on the pcg path, 6 steps.
+/// The dam break at a third of the shipped spacing (7 200 particles), on the pcg path, 6 steps
+/// of 1 ms (CFL about 1 at the start's speeds: steps of two Newton iterations).
 RunOutcome pcg_dam_break(const std::filesystem::path& out, bool reuse) {
   RunOptions options;
   options.scene_path = "scenes/dam_break_2d.json";
   options.solver = "ip";
   options.out_dir = out.string();
-  options.end_time = 0.003;
-  options.dt = 0.0005;
+  options.end_time = 0.006;
+  options.dt = 0.001;
   options.threads = 1;
   options.quiet = true;
   options.write_frames = false;
   options.overrides = {"particle_spacing=0.0009525", "fluid.bulk_modulus=2.2e9",
-                       "output_interval=0.003", "solvers.ip.linear=pcg",
+                       "output_interval=0.006", "solvers.ip.linear=pcg",
                        std::string("solvers.ip.reuse_preconditioner=") + (reuse ? "true" : "false")};
   return run_scene(options);
 }
@@ -253,6 +266,7 @@ TEST(AmgReuse, ThePcgPathKeepsItsHierarchyAcrossIterationsAndSteps) {
                 b.at("newton_iterations_total").get<long>(), b.at("timing").at("amg_setups").get<long>(),
                 b.at("timing").at("cg_iterations").get<long>());
   EXPECT_EQ(setups + reused, its);  // one solve a Newton iteration, each counted once
+  EXPECT_GT(its, a.at("steps").get<long>());  // solves within steps as well as across them
   EXPECT_GT(reused, setups);
   EXPECT_EQ(b.at("timing").at("amg_reused_solves"), 0);
   EXPECT_EQ(b.at("timing").at("amg_setups"), b.at("newton_iterations_total"));
