@@ -1,7 +1,6 @@
 #include "energy/viscosity_energy.hpp"
 
-#include <Eigen/IterativeLinearSolvers>
-
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -65,25 +64,110 @@ Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim
   return K;
 }
 
+namespace {
+
+/// M + h K as an operator on the pairs of the state: for each particle its neighbours' pair
+/// coefficients k_ij and directions (in the order of its neighbour list, each pair seen from
+/// both sides) and its boundary block sum_b k_ib r_hat r_hat^T. The same entries as
+/// matrix(state), without the sparse matrix: one pass over the pairs builds it, one applies it.
+template <int Dim>
+struct ViscousOperator {
+  double mass = 0, dt = 0;
+  const NeighborList* near = nullptr;
+  std::vector<double> coefficient;   // k_ij, by neighbour-list slot
+  std::vector<Vec<Dim>> direction;   // r_hat_ij
+  std::vector<Mat<Dim>> wall;        // sum_b k_ib r_hat r_hat^T, by particle
+  Eigen::VectorXd diagonal;          // of M + h K
+
+  /// y = (M + h K) v.
+  void apply(const Eigen::VectorXd& v, Eigen::VectorXd& y) const {
+    const int n = near->size();
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      const Vec<Dim> vi = v.template segment<Dim>(Dim * i);
+      Vec<Dim> force = wall[i] * vi;
+      for (int q = near->offset[i]; q < near->offset[i + 1]; ++q) {
+        const Vec<Dim>& d = direction[q];
+        force += (coefficient[q] * d.dot(vi - v.template segment<Dim>(Dim * near->index[q]))) * d;
+      }
+      y.template segment<Dim>(Dim * i) = mass * vi + dt * force;
+    }
+  }
+};
+
+}  // namespace
+
 template <int Dim>
 int ViscosityEnergy<Dim>::implicit_update(const ParticleState<Dim>& state, double dt,
                                           Points<Dim>& velocity) const {
-  const double m = state.world().fluid.mass;
-  Eigen::SparseMatrix<double> A = matrix(state);
-  A *= dt;  // in place: a scaled copy was an Eigen sparse assignment as dear as the matrix
-  for (int k = 0; k < A.rows(); ++k) A.coeffRef(k, k) += m;
-  Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg;
-  cg.setTolerance(1e-10);
-  cg.compute(A);
+  const World<Dim>& world = state.world();
+  const int n = state.size();
+  const double m = world.fluid.mass, rho0 = world.rest_density;
+  const double smoothing = 0.5 * world.support_radius();
+  const double eps2 = 0.01 * smoothing * smoothing;
+  const double factor = 2.0 * (Dim + 2) * viscosity_;
+  const Points<Dim>& x = state.position;
+  // The pair coefficient of matrix(state): k r_hat r_hat^T is the block of the pair.
+  auto pair = [&](const Vec<Dim>& r, double partner_mass, Vec<Dim>& dir) {
+    const double len = r.norm();
+    if (len <= 0) return dir.setZero(), 0.0;
+    dir = r / len;
+    return -factor * m * partner_mass / rho0 * world.kernel.radial(len).first * len / (len * len + eps2);
+  };
+  ViscousOperator<Dim> A;
+  A.mass = m, A.dt = dt, A.near = &state.fluid_neighbors;
+  const NeighborList& near = state.fluid_neighbors;
+  A.coefficient.resize(near.index.size());
+  A.direction.resize(near.index.size());
+  A.wall.assign(n, Mat<Dim>::Zero());
+  A.diagonal.resize(Dim * n);
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    Mat<Dim> self = Mat<Dim>::Zero();
+    for (int q = near.offset[i]; q < near.offset[i + 1]; ++q) {
+      A.coefficient[q] = pair(Vec<Dim>(x.col(i) - x.col(near.index[q])), m, A.direction[q]);
+      self += A.coefficient[q] * A.direction[q] * A.direction[q].transpose();
+    }
+    if (state.has_boundary())
+      state.boundary_neighbors.for_each(i, [&](int b) {
+        Vec<Dim> dir;
+        const double k = pair(Vec<Dim>(x.col(i) - state.boundary().position.col(b)), rho0 * world.boundary.volume[b], dir);
+        A.wall[i] += k * dir * dir.transpose();
+      });
+    self += A.wall[i];
+    for (int c = 0; c < Dim; ++c) A.diagonal[Dim * i + c] = m + dt * self(c, c);
+  }
+  // Conjugate gradients with the diagonal as preconditioner, from v^n, to a residual of 1e-10
+  // of |M v^n| (what Eigen's ConjugateGradient did on the assembled matrix).
   Eigen::Map<Eigen::VectorXd> v(velocity.data(), velocity.size());
   const Eigen::VectorXd rhs = m * v;
-  const Eigen::VectorXd guess = v;
-  v = cg.solveWithGuess(rhs, guess);
-  if (cg.info() != Eigen::Success || !v.allFinite())
+  const double threshold = 1e-20 * rhs.squaredNorm();
+  const int max_iterations = 2 * Dim * n;
+  Eigen::VectorXd r(rhs.size()), q(rhs.size());
+  A.apply(v, q);
+  r = rhs - q;
+  int iterations = 0;
+  if (r.squaredNorm() > threshold) {
+    Eigen::VectorXd z = r.cwiseQuotient(A.diagonal), p = z;
+    double rz = r.dot(z);
+    while (iterations < max_iterations) {
+      A.apply(p, q);
+      const double alpha = rz / p.dot(q);
+      v += alpha * p;
+      r -= alpha * q;
+      ++iterations;
+      if (r.squaredNorm() < threshold) break;
+      z = r.cwiseQuotient(A.diagonal);
+      const double rz_next = r.dot(z);
+      p = z + (rz_next / rz) * p;
+      rz = rz_next;
+    }
+  }
+  if (!(r.squaredNorm() < threshold || rhs.squaredNorm() == 0) || !v.allFinite())
     throw std::runtime_error("the implicit viscosity solve (conjugate gradients) did not converge: " +
-                             std::to_string(cg.iterations()) + " iterations, relative residual " +
-                             std::to_string(cg.error()));
-  return static_cast<int>(cg.iterations());
+                             std::to_string(iterations) + " iterations, relative residual " +
+                             std::to_string(std::sqrt(r.squaredNorm() / rhs.squaredNorm())));
+  return iterations;
 }
 
 template class ViscosityEnergy<2>;

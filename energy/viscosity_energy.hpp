@@ -6,7 +6,9 @@
 // samples (v_b = 0) make walls no-slip in the same form. It is applied implicitly and split
 // from the pressure, as in Weiler et al. (2018) and DFSPH: before the Newton solve,
 //   v* = argmin 1/2 |v - v^n|_M^2 + h D(v),   i.e. (M + h K) v* = M v^n,
-// a quadratic problem solved exactly (conjugate gradients, SPD) with pairs lagged at x^n.
+// a quadratic problem solved exactly (conjugate gradients, SPD) with pairs lagged at x^n. The
+// solve applies M + h K pair by pair (each particle's coefficients k_ij and directions, and its
+// wall block), without assembling K; matrix() assembles the same K for D(v) and the tests.
 
 #include <Eigen/Sparse>
 
