@@ -128,6 +128,47 @@ void BulkEnergy<Dim>::add_gradient(const ParticleState<Dim>& state,
 }
 
 template <int Dim>
+bool BulkEnergy<Dim>::add_gradient_from_rows(const ParticleState<Dim>& state, const StructuredHessian& hessian,
+                                             Eigen::VectorXd& gradient) const {
+  const World<Dim>& world = state.world();
+  const double rho0 = world.rest_density, kappa = settings_.bulk_modulus;
+  const bool samples = samples_carry_energy(state);
+  if (first_row_ + row_count_ > hessian.rows.rows() ||
+      static_cast<long>(hessian.row_owner.size()) != hessian.rows.rows())
+    return false;
+  // Every particle and sample with energy (e != 0) must own a row: count both.
+  long with_energy = 0;
+  for (int i = 0; i < state.size(); ++i) with_energy += strain(state.density[i], rho0) != 0;
+  if (samples)
+    for (int b = 0; b < state.boundary().size(); ++b)
+      with_energy += state.sample_density[b] > 0 && strain(state.sample_density[b], rho0) != 0;
+  std::vector<double> c(row_count_, 0.0);
+  std::vector<char> seen(state.size() + (samples ? state.boundary().size() : 0), 0);
+  long covered = 0;  // distinct owners with energy
+  for (int r = 0; r < row_count_; ++r) {
+    const int owner = hessian.row_owner[first_row_ + r];
+    const bool particle = owner >= 0;
+    if (!particle && !samples) continue;
+    const double rho = particle ? state.density[owner] : state.sample_density[-1 - owner];
+    if (!(rho > 0)) continue;
+    const double e = strain(rho, rho0);
+    const double volume = particle ? world.fluid.rest_volume : state.boundary().volume[-1 - owner];
+    c[r] = volume * kappa * e;
+    char& mark = seen[particle ? owner : state.size() - 1 - owner];
+    covered += e != 0 && !mark;
+    mark = 1;
+  }
+  if (covered != with_energy) return false;
+  const auto& R = hessian.rows;
+  for (int r = 0; r < row_count_; ++r) {
+    if (c[r] == 0) continue;
+    for (int p = R.outerIndexPtr()[first_row_ + r]; p < R.outerIndexPtr()[first_row_ + r + 1]; ++p)
+      gradient[R.innerIndexPtr()[p]] += c[r] * R.valuePtr()[p];
+  }
+  return true;
+}
+
+template <int Dim>
 double BulkEnergy<Dim>::rank_one_coefficient(double J, double e, bool sticky, HessianMode mode) const {
   const bool active = settings_.compression_only ? J < 1.0 : true;
   const bool in_margin = J < 1.0 + settings_.active_margin;

@@ -66,6 +66,11 @@ class BulkEnergy : public EnergyTerm<Dim> {
   void begin_step(const StepStart<Dim>& step) override;
   double value(const ParticleState<Dim>& state) const override;
   void add_gradient(const ParticleState<Dim>& state, Eigen::VectorXd& gradient) const override;
+  /// add_gradient from the rows dJ/dx that the last add_hessian wrote into `hessian` at this
+  /// state: dPsi/dx = sum over rows of V kappa e_k dJ_k/dx, a product with R instead of the pair
+  /// loop. False, nothing added, where a particle or sample with energy has no row there.
+  bool add_gradient_from_rows(const ParticleState<Dim>& state, const StructuredHessian& hessian,
+                              Eigen::VectorXd& gradient) const;
   void add_hessian(const ParticleState<Dim>& state, double weight, HessianMode mode,
                    StructuredHessian& hessian) override;
 

@@ -150,8 +150,32 @@ void IncrementalPotential<Dim>::gradient(const Points<Dim>& x, Eigen::VectorXd& 
 }
 
 template <int Dim>
-void IncrementalPotential<Dim>::hessian(const Points<Dim>& x, StructuredHessian& hessian) {
+void IncrementalPotential<Dim>::gradient_and_hessian(const Points<Dim>& x, Eigen::VectorXd& gradient,
+                                                     StructuredHessian& hessian) {
   const ParticleState<Dim>& s = state_at(x);
+  hessian_at(s, hessian);
+  const auto start = std::chrono::steady_clock::now();
+  gradient.setZero(Dim * x.cols());
+  for (size_t k = 0; k < terms_.size();) {  // as gradient(): terms of equal weight summed first
+    const double w = weight(terms_[k]);
+    weighted_gradient_.setZero(gradient.size());
+    for (; k < terms_.size() && weight(terms_[k]) == w; ++k) {
+      const bool from_rows = terms_[k].term.get() == static_cast<EnergyTerm<Dim>*>(bulk_) &&
+                             bulk_->add_gradient_from_rows(s, hessian, weighted_gradient_);
+      if (!from_rows) terms_[k].term->add_gradient(s, weighted_gradient_);
+    }
+    gradient += w * weighted_gradient_;
+  }
+  assembly_seconds_ += seconds_since(start);
+}
+
+template <int Dim>
+void IncrementalPotential<Dim>::hessian(const Points<Dim>& x, StructuredHessian& hessian) {
+  hessian_at(state_at(x), hessian);
+}
+
+template <int Dim>
+void IncrementalPotential<Dim>::hessian_at(const ParticleState<Dim>& s, StructuredHessian& hessian) {
   const auto start = std::chrono::steady_clock::now();
   hessian.reset(Dim, s.size());
   for (WeightedTerm& t : terms_) t.term->add_hessian(s, weight(t), settings_.hessian_mode, hessian);

@@ -55,6 +55,10 @@ class IncrementalPotential {
   double value_near(const Points<Dim>& x);
   void gradient(const Points<Dim>& x, Eigen::VectorXd& gradient);
   void hessian(const Points<Dim>& x, StructuredHessian& hessian);
+  /// Both at x: the bulk term's gradient from the rows its Hessian wrote (BulkEnergy::
+  /// add_gradient_from_rows) where they cover every particle with energy; the same gradient as
+  /// gradient() to round-off.
+  void gradient_and_hessian(const Points<Dim>& x, Eigen::VectorXd& gradient, StructuredHessian& hessian);
   /// Psi(x): the sum of the h^2-weighted terms, unweighted (gravity, bulk, barriers at this
   /// step's stiffness and collider time); +inf where infeasible. For the energy check.
   double potential_energy(const Points<Dim>& x);
@@ -89,6 +93,7 @@ class IncrementalPotential {
     bool step_squared;
   };
   double weight(const WeightedTerm& t) const { return t.step_squared ? dt_ * dt_ : 1.0; }
+  void hessian_at(const ParticleState<Dim>& state, StructuredHessian& hessian);
   /// sum_k w_k Psi_k(x), or with potential_only the unweighted sum of the h^2 terms; +inf
   /// where a term is infeasible.
   double sum_of_values(const Points<Dim>& x, bool potential_only);

@@ -22,6 +22,12 @@ class Problem {
   virtual double value_near(const Eigen::VectorXd& x) { return value(x); }
   virtual void gradient(const Eigen::VectorXd& x, Eigen::VectorXd& gradient) = 0;
   virtual void hessian(const Eigen::VectorXd& x, StructuredHessian& hessian) = 0;
+  /// Both at one point (Newton's direction): a problem may form the gradient from the Hessian's
+  /// parts. Default: gradient, then hessian.
+  virtual void gradient_and_hessian(const Eigen::VectorXd& x, Eigen::VectorXd& g, StructuredHessian& h) {
+    gradient(x, g);
+    hessian(x, h);
+  }
   /// Largest alpha such that x + s p is feasible for all s in [0, alpha).
   virtual double max_step(const Eigen::VectorXd& /*x*/, const Eigen::VectorXd& /*p*/) {
     return std::numeric_limits<double>::infinity();

@@ -92,8 +92,7 @@ double ProjectedNewton::parabola_minimizer(Problem& problem, const Eigen::Vector
 Eigen::VectorXd ProjectedNewton::direction(Problem& problem, const Eigen::VectorXd& x,
                                            NewtonReport& report) {
   const auto start = Clock::now();
-  problem.gradient(x, gradient_);
-  problem.hessian(x, hessian_);
+  problem.gradient_and_hessian(x, gradient_, hessian_);
   report.hessian_s += seconds_since(start);
   Eigen::VectorXd p = linear_->solve(hessian_, -gradient_, &report.multipliers, report.linear);
   if (settings_.predict_activations) {

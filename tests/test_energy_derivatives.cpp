@@ -324,6 +324,36 @@ void check_bulk(bool compression_only, KernelType kernel, double compression, un
   ParticleState<Dim> state(world);
   const auto e = check_derivatives(term_function(bulk, state), flat(x), fd_step);
   expect_derivatives_match(e, fd_step, Dim);
+
+  // The gradient from the Hessian's rows (Newton's direction asks for both at one point): the
+  // pair loop's to round-off, since the rows cover every particle and sample with energy; and
+  // refused, nothing added, once one such owner has no row (its row given another owner's name).
+  state.update(x);
+  for (const HessianMode mode : {HessianMode::gauss_newton, HessianMode::exact}) {
+    BulkEnergy<Dim> fresh(settings);
+    StructuredHessian hessian;
+    hessian.reset(Dim, state.size());
+    fresh.add_hessian(state, 1.0, mode, hessian);
+    Eigen::VectorXd pairs = Eigen::VectorXd::Zero(Dim * state.size()), rows = pairs;
+    fresh.add_gradient(state, pairs);
+    ASSERT_TRUE(fresh.add_gradient_from_rows(state, hessian, rows));
+    EXPECT_GT(pairs.norm(), 0.0);
+    EXPECT_LT((rows - pairs).lpNorm<Eigen::Infinity>(), 1e-12 * pairs.lpNorm<Eigen::Infinity>());
+    int with_energy = -1;  // the first particle row with energy, then a second one
+    for (size_t r = 0; r < hessian.row_owner.size(); ++r) {
+      const int owner = hessian.row_owner[r];
+      if (owner < 0 || state.density[owner] <= world.rest_density) continue;  // compressed: J < 1
+      if (with_energy < 0) {
+        with_energy = static_cast<int>(r);
+        continue;
+      }
+      hessian.row_owner[r] = hessian.row_owner[with_energy];
+      break;
+    }
+    Eigen::VectorXd refused = Eigen::VectorXd::Zero(pairs.size());
+    EXPECT_FALSE(fresh.add_gradient_from_rows(state, hessian, refused));
+    EXPECT_EQ(refused.norm(), 0.0);
+  }
 }
 
 /// The linearized bulk term, linearized at x^n = a compressed block and evaluated at x^n + d:
@@ -546,6 +576,23 @@ void check_incremental_potential(bool compression_only, unsigned seed) {
     Points<Dim> expected_prediction = x_n + dt * v_n;
     expected_prediction.colwise() += dt * dt * world.gravity;
     EXPECT_LT((potential.prediction() - expected_prediction).cwiseAbs().maxCoeff(), 1e-15);
+  }
+
+  // Newton's direction takes both at once (the bulk gradient from the Hessian's rows): the same
+  // gradient to round-off and the same Hessian, from potentials in the same state.
+  for (const HessianMode mode : {HessianMode::exact, HessianMode::gauss_newton}) {
+    PotentialSettings both = settings;
+    both.hessian_mode = mode;
+    IncrementalPotential<Dim> separate(world, both), together(world, both);
+    separate.begin_step(x_n, v_n, dt, time_next);
+    together.begin_step(x_n, v_n, dt, time_next);
+    Eigen::VectorXd g_separate, g_together;
+    StructuredHessian h_separate, h_together;
+    separate.gradient(x, g_separate);
+    separate.hessian(x, h_separate);
+    together.gradient_and_hessian(x, g_together, h_together);
+    EXPECT_LT((g_together - g_separate).lpNorm<Eigen::Infinity>(), 1e-12 * g_separate.lpNorm<Eigen::Infinity>());
+    EXPECT_EQ(dense_hessian<Dim>(h_together), dense_hessian<Dim>(h_separate));
   }
 
   Differentiable f;

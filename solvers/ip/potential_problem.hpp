@@ -37,6 +37,15 @@ class PotentialProblem : public Problem {
   }
   void hessian(const Eigen::VectorXd& x, StructuredHessian& h) override {
     potential_.hessian(as_points<Dim>(x), h);
+    note_hessian(x, h);
+  }
+  void gradient_and_hessian(const Eigen::VectorXd& x, Eigen::VectorXd& g, StructuredHessian& h) override {
+    potential_.gradient_and_hessian(as_points<Dim>(x), g, h);
+    note_hessian(x, h);
+  }
+  /// What the minimizer's later questions need of the Hessian at x: its rows' owners and
+  /// weights, the densities there, and (tracing) the active-set change.
+  void note_hessian(const Eigen::VectorXd& x, const StructuredHessian& h) {
     row_owner_ = h.row_owner;
     row_active_.resize(h.row_owner.size());
     for (size_t k = 0; k < row_active_.size(); ++k) row_active_[k] = h.weights[static_cast<long>(k)] > 0;
