@@ -4,23 +4,44 @@
 #include <stdexcept>
 #include <string>
 
-
 namespace ipsph {
+
+namespace {
+
+/// The pair coefficient k of D (header) for a fluid particle and a partner of mass
+/// `partner_mass` at separation r, with the pair's direction r_hat: its block of K is
+/// k r_hat r_hat^T (0 and a zero direction for coincident points).
+template <int Dim>
+class PairCoefficient {
+ public:
+  PairCoefficient(const World<Dim>& world, double viscosity)
+      : world_(world),
+        eps2_(0.01 * 0.25 * world.support_radius() * world.support_radius()),
+        factor_(2.0 * (Dim + 2) * viscosity * world.fluid.mass / world.rest_density) {}
+  double operator()(const Vec<Dim>& r, double partner_mass, Vec<Dim>& dir) const {
+    const double len = r.norm();
+    if (len <= 0) return dir.setZero(), 0.0;
+    dir = r / len;
+    return -factor_ * partner_mass * world_.kernel.radial(len).first * len / (len * len + eps2_);
+  }
+
+ private:
+  const World<Dim>& world_;
+  double eps2_, factor_;
+};
+
+}  // namespace
 
 template <int Dim>
 Eigen::SparseMatrix<double> ViscosityEnergy<Dim>::matrix(const ParticleState<Dim>& state) const {
   const World<Dim>& world = state.world();
   const int n = state.size();
   const double m = world.fluid.mass, rho0 = world.rest_density;
-  const double smoothing = 0.5 * world.support_radius();
-  const double eps2 = 0.01 * smoothing * smoothing;
-  const double factor = 2.0 * (Dim + 2) * viscosity_;
   const Points<Dim>& x = state.position;
+  const PairCoefficient<Dim> pair(world, viscosity_);
   auto block = [&](const Vec<Dim>& r, double partner_mass) -> Mat<Dim> {
-    const double len = r.norm();
-    if (len <= 0) return Mat<Dim>::Zero();
-    const Vec<Dim> dir = r / len;
-    const double k = -factor * m * partner_mass / rho0 * world.kernel.radial(len).first * len / (len * len + eps2);
+    Vec<Dim> dir;
+    const double k = pair(r, partner_mass, dir);
     return k * dir * dir.transpose();
   };
   // Written straight into compressed columns (K is symmetric, so column block i holds the
@@ -103,17 +124,8 @@ int ViscosityEnergy<Dim>::implicit_update(const ParticleState<Dim>& state, doubl
   const World<Dim>& world = state.world();
   const int n = state.size();
   const double m = world.fluid.mass, rho0 = world.rest_density;
-  const double smoothing = 0.5 * world.support_radius();
-  const double eps2 = 0.01 * smoothing * smoothing;
-  const double factor = 2.0 * (Dim + 2) * viscosity_;
   const Points<Dim>& x = state.position;
-  // The pair coefficient of matrix(state): k r_hat r_hat^T is the block of the pair.
-  auto pair = [&](const Vec<Dim>& r, double partner_mass, Vec<Dim>& dir) {
-    const double len = r.norm();
-    if (len <= 0) return dir.setZero(), 0.0;
-    dir = r / len;
-    return -factor * m * partner_mass / rho0 * world.kernel.radial(len).first * len / (len * len + eps2);
-  };
+  const PairCoefficient<Dim> pair(world, viscosity_);  // as matrix(state)'s
   ViscousOperator<Dim> A;
   A.mass = m, A.dt = dt, A.near = &state.fluid_neighbors;
   const NeighborList& near = state.fluid_neighbors;
