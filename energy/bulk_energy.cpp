@@ -155,7 +155,8 @@ bool BulkEnergy<Dim>::add_gradient_from_rows(const ParticleState<Dim>& state, co
     const double volume = particle ? world.fluid.rest_volume : state.boundary().volume[-1 - owner];
     c[r] = volume * kappa * e;
     char& mark = seen[particle ? owner : state.size() - 1 - owner];
-    covered += e != 0 && !mark;
+    if (mark && e != 0) return false;  // an owner's energy counted twice
+    covered += e != 0;
     mark = 1;
   }
   if (covered != with_energy) return false;

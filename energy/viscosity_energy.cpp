@@ -1,6 +1,8 @@
 #include "energy/viscosity_energy.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -153,7 +155,7 @@ int ViscosityEnergy<Dim>::implicit_update(const ParticleState<Dim>& state, doubl
   // of |M v^n| (what Eigen's ConjugateGradient did on the assembled matrix).
   Eigen::Map<Eigen::VectorXd> v(velocity.data(), velocity.size());
   const Eigen::VectorXd rhs = m * v;
-  const double threshold = 1e-20 * rhs.squaredNorm();
+  const double threshold = std::max(1e-20 * rhs.squaredNorm(), std::numeric_limits<double>::min());
   const int max_iterations = 2 * Dim * n;
   Eigen::VectorXd r(rhs.size()), q(rhs.size());
   A.apply(v, q);

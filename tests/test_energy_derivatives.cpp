@@ -592,6 +592,8 @@ void check_incremental_potential(bool compression_only, unsigned seed) {
     separate.hessian(x, h_separate);
     together.gradient_and_hessian(x, g_together, h_together);
     EXPECT_LT((g_together - g_separate).lpNorm<Eigen::Infinity>(), 1e-12 * g_separate.lpNorm<Eigen::Infinity>());
+    Eigen::VectorXd from_rows = Eigen::VectorXd::Zero(g_together.size());  // it took the rows
+    EXPECT_TRUE(together.bulk().add_gradient_from_rows(together.state_at(x), h_together, from_rows));
     EXPECT_EQ(dense_hessian<Dim>(h_together), dense_hessian<Dim>(h_separate));
   }
 

@@ -49,6 +49,9 @@ TYPED_TEST(Viscosity, TheUpdateSolvesTheAssembledSystem) {
   constexpr int Dim = TypeParam::value;
   ViscousCase<Dim> c(false);
   ASSERT_GT(c.state.boundary_neighbors.index.size(), 0u);  // walls take part
+  // Samples of another volume than the particles' (rho0 V_b != m): the wall term's partner.
+  for (double& v : c.world.boundary.volume) v *= 0.7;
+  c.state.update(c.world.fluid.position);
   const Eigen::SparseMatrix<double> K = c.viscosity.matrix(c.state);
   const Eigen::VectorXd before = flat<Dim>(c.world.fluid.velocity);
   Points<Dim> v = c.world.fluid.velocity;
@@ -107,8 +110,12 @@ TYPED_TEST(Viscosity, AwayFromWallsItConservesMomentumAndKeepsARigidMotion) {
     rigid(1, i) += 2.0 * r[0];
     if constexpr (Dim == 3) rigid(1, i) += -1.5 * r[2], rigid(2, i) += 1.5 * r[1];
   }
+  // K has no force on it (its residual is below CG's stop at the start: no iteration), and the
+  // update leaves it as it is.
+  const Eigen::VectorXd force = c.viscosity.matrix(c.state) * flat<Dim>(rigid);
+  EXPECT_LT(dt * force.norm(), 1e-12 * m * flat<Dim>(rigid).norm());
   Points<Dim> w = rigid;
-  c.viscosity.implicit_update(c.state, dt, w);
+  EXPECT_EQ(c.viscosity.implicit_update(c.state, dt, w), 0);
   EXPECT_LT((w - rigid).cwiseAbs().maxCoeff(), 1e-10 * rigid.cwiseAbs().maxCoeff());
 }
 
