@@ -211,8 +211,8 @@ class NewtonStepSolver {
   /// method without one), and its restoration into a fresh solver: a resumed run then takes the
   /// steps of the uninterrupted one. It is all the direct methods carry from one time step to
   /// the next; the pcg path's warm start and AMG hierarchy are not restored, so a resumed pcg
-  /// run agrees with the uninterrupted one to CG's tolerance, not bit for bit. Forgetting it is for rows whose tags
-  /// changed meaning (the particles were renumbered).
+  /// run agrees with the uninterrupted one to CG's tolerance, not bit for bit. Forgetting it is
+  /// for rows whose tags changed meaning (the particles were renumbered).
   /// A new minimization begins: its matrices belong to another potential (another time step),
   /// so nothing of the last one's may serve it. Its Newton steps are judged on |p|_inf against
   /// step_tolerance (the accuracy a solve needs near the stop).
