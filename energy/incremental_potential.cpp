@@ -136,17 +136,7 @@ double IncrementalPotential<Dim>::potential_energy(const Points<Dim>& x) {
 
 template <int Dim>
 void IncrementalPotential<Dim>::gradient(const Points<Dim>& x, Eigen::VectorXd& gradient) {
-  const ParticleState<Dim>& s = state_at(x);
-  const auto start = std::chrono::steady_clock::now();
-  // Terms of equal weight are summed first and scaled once (consecutive in the list).
-  gradient.setZero(Dim * x.cols());
-  for (size_t k = 0; k < terms_.size();) {
-    const double w = weight(terms_[k]);
-    weighted_gradient_.setZero(gradient.size());
-    for (; k < terms_.size() && weight(terms_[k]) == w; ++k) terms_[k].term->add_gradient(s, weighted_gradient_);
-    gradient += w * weighted_gradient_;
-  }
-  assembly_seconds_ += seconds_since(start);
+  gradient_at(state_at(x), nullptr, gradient);
 }
 
 template <int Dim>
@@ -154,14 +144,21 @@ void IncrementalPotential<Dim>::gradient_and_hessian(const Points<Dim>& x, Eigen
                                                      StructuredHessian& hessian) {
   const ParticleState<Dim>& s = state_at(x);
   hessian_at(s, hessian);
+  gradient_at(s, &hessian, gradient);
+}
+
+template <int Dim>
+void IncrementalPotential<Dim>::gradient_at(const ParticleState<Dim>& s, const StructuredHessian* hessian,
+                                            Eigen::VectorXd& gradient) {
   const auto start = std::chrono::steady_clock::now();
-  gradient.setZero(Dim * x.cols());
-  for (size_t k = 0; k < terms_.size();) {  // as gradient(): terms of equal weight summed first
+  // Terms of equal weight are summed first and scaled once (consecutive in the list).
+  gradient.setZero(Dim * s.size());
+  for (size_t k = 0; k < terms_.size();) {
     const double w = weight(terms_[k]);
     weighted_gradient_.setZero(gradient.size());
     for (; k < terms_.size() && weight(terms_[k]) == w; ++k) {
-      const bool from_rows = terms_[k].term.get() == static_cast<EnergyTerm<Dim>*>(bulk_) &&
-                             bulk_->add_gradient_from_rows(s, hessian, weighted_gradient_);
+      const bool from_rows = hessian && terms_[k].term.get() == static_cast<EnergyTerm<Dim>*>(bulk_) &&
+                             bulk_->add_gradient_from_rows(s, *hessian, weighted_gradient_);
       if (!from_rows) terms_[k].term->add_gradient(s, weighted_gradient_);
     }
     gradient += w * weighted_gradient_;

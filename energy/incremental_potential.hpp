@@ -94,6 +94,9 @@ class IncrementalPotential {
   };
   double weight(const WeightedTerm& t) const { return t.step_squared ? dt_ * dt_ : 1.0; }
   void hessian_at(const ParticleState<Dim>& state, StructuredHessian& hessian);
+  /// The gradient at the state; the bulk term's from the rows of `hessian` (made at this state)
+  /// where it can, the pair loop without one.
+  void gradient_at(const ParticleState<Dim>& state, const StructuredHessian* hessian, Eigen::VectorXd& gradient);
   /// sum_k w_k Psi_k(x), or with potential_only the unweighted sum of the h^2 terms; +inf
   /// where a term is infeasible.
   double sum_of_values(const Points<Dim>& x, bool potential_only);

@@ -384,12 +384,8 @@ Eigen::VectorXd SchurCholeskyStep::solve(const StructuredHessian& h, const Eigen
     return schur_back_substitute(system_, rhs, Eigen::VectorXd());
   }
   // The rows' owners name S's unknowns across solves, where the Hessian has one for every row.
-  const bool named = static_cast<long>(h.row_owner.size()) == h.rows.rows();
+  const bool named = schur_row_names(h, system_, tags_);
   named_ = named;
-  if (named) {
-    tags_.resize(m);
-    for (int k = 0; k < m; ++k) tags_[k] = h.row_owner[system_.active[k]];
-  }
   carried_.resize(m);
   for (int k = 0; k < m; ++k) carried_[k] = h.weights[system_.active[k]] > 0;
   timings.factorization_s += seconds_since(start);

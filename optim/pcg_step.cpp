@@ -50,9 +50,7 @@ Eigen::VectorXd PcgStep::solve(const StructuredHessian& h, const Eigen::VectorXd
                                Eigen::VectorXd* multipliers, LinearSolveTimings& timings) {
   const auto forming = StopwatchClock::now();
   form_schur_system(h, system_);
-  tags_.clear();
-  if (static_cast<long>(h.row_owner.size()) == h.rows.rows())
-    for (const int k : system_.active) tags_.push_back(h.row_owner[k]);
+  schur_row_names(h, system_, tags_);
   timings.factorization_s += seconds_since(forming);
   const long rows = h.weights.size();
   const Eigen::VectorXd lambda = system_.size() > 0 ? reduced_solve(rhs, rows, timings) : Eigen::VectorXd();

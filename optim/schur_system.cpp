@@ -338,6 +338,14 @@ void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
   }
 }
 
+bool schur_row_names(const StructuredHessian& hessian, const SchurSystem& system, std::vector<int>& names) {
+  names.clear();
+  if (static_cast<long>(hessian.row_owner.size()) != hessian.rows.rows()) return false;
+  names.reserve(system.active.size());
+  for (const int k : system.active) names.push_back(hessian.row_owner[k]);
+  return true;
+}
+
 Eigen::SparseMatrix<double> whole_schur_matrix(const SchurSystem& system) {
   return system.S.selfadjointView<Eigen::Lower>();
 }

@@ -62,6 +62,11 @@ void form_schur_system(const StructuredHessian& hessian, SchurSystem& system);
 /// S in full symmetric storage (both triangles), for consumers that read whole rows (hypre).
 Eigen::SparseMatrix<double> whole_schur_matrix(const SchurSystem& system);
 
+/// The names of S's unknowns: the owners of its rows (StructuredHessian::row_owner), which carry
+/// orderings and preconditioners from one solve to the next. False, `names` empty, where the
+/// Hessian names no rows.
+bool schur_row_names(const StructuredHessian& hessian, const SchurSystem& system, std::vector<int>& names);
+
 /// The right-hand side of the reduced system, R_a B^{-1} rhs.
 Eigen::VectorXd schur_rhs(const SchurSystem& system, const Eigen::VectorXd& rhs);
 
