@@ -509,8 +509,9 @@ TYPED_TEST(Newton, DefaultActiveSetStopsWithinBoundedDistance) {
   // it damped Newton's steps on those particles so much that the stop came 10-22 tolerances
   // from the minimizer, the gradient at 1.5e-3-3.6e-3 of its start. At the default weights
   // (BulkSettings: 0.05 in the margin, 0.01 for rows only the monotone set keeps) the rows
-  // still stop the chatter; measured: 0.4-3.0 tolerances (against < 3 above). The same cases
-  // at the full weight are the contrast: the bound must separate the two.
+  // still stop the chatter; measured: 0.5-2.8 tolerances, inside the same bound as the exact
+  // active set above. The same cases at the full weight are the contrast: the bound must
+  // separate the two.
   constexpr int Dim = TypeParam::value;
   double farthest_at_full_weight = 0;
   for (unsigned seed : {1u, 2u, 4u}) {
@@ -520,13 +521,13 @@ TYPED_TEST(Newton, DefaultActiveSetStopsWithinBoundedDistance) {
     const auto [ratio, distance, tolerance] = stop_quality<Dim>(c, converged);
     ASSERT_TRUE(converged);
     EXPECT_LT(ratio, 1e-3);
-    EXPECT_LT(distance, 3.5 * tolerance);
+    EXPECT_LT(distance, 3 * tolerance);
     c.model_row_weight = c.monotone_row_weight = 1;
     const auto [full_ratio, full_distance, full_tolerance] = stop_quality<Dim>(c, converged);
     ASSERT_TRUE(converged);
     farthest_at_full_weight = std::max(farthest_at_full_weight, full_distance / full_tolerance);
   }
-  EXPECT_GT(farthest_at_full_weight, 3.5);
+  EXPECT_GT(farthest_at_full_weight, 3);
 }
 
 // ---------------------------------------------------------------------------------------------
