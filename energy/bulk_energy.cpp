@@ -1,6 +1,7 @@
 #include "energy/bulk_energy.hpp"
 
 #include "energy/assembly.hpp"
+#include "energy/pair_slopes.hpp"
 
 #include <algorithm>
 #include <initializer_list>
@@ -239,8 +240,6 @@ RowMatrix rows_on(const ParticleState<Dim>& state, const std::vector<int>& parti
                   const std::vector<int>& samples, SampleColumns sample_fluid) {
   const World<Dim>& world = state.world();
   const double rho0 = world.rest_density, m = world.fluid.mass;
-  const Points<Dim>& x = state.position;
-  const Kernel<Dim>& kernel = world.kernel;
   const int fluid_rows = static_cast<int>(particles.size());
   const int rows = fluid_rows + static_cast<int>(samples.size());
   RowMatrix R(rows, Dim * state.size());
@@ -255,6 +254,7 @@ RowMatrix rows_on(const ParticleState<Dim>& state, const std::vector<int>& parti
   }
   R.resizeNonZeros(start[rows]);
   for (int r = 0; r <= rows; ++r) R.outerIndexPtr()[r] = start[r];
+  const PairSlopes<Dim> slopes(state);
 #pragma omp parallel
   {
     std::vector<Vec<Dim>> pair_gradient;  // grad W(x_i - x_j) over i's columns
@@ -266,14 +266,15 @@ RowMatrix rows_on(const ParticleState<Dim>& state, const std::vector<int>& parti
       const Columns c = fluid(r);
       pair_gradient.clear();
       Vec<Dim> self = Vec<Dim>::Zero();
+      int listed = slopes.fluid_begin(i);  // i's exact list runs along c (both ascending)
       for (const int* j = c.begin; j != c.end; ++j) {
-        pair_gradient.push_back(kernel.gradient(x.col(i) - x.col(*j)));
+        pair_gradient.push_back(slopes.fluid_gradient(i, *j, listed));
         self += m * pair_gradient.back();
       }
       if (state.has_boundary()) {
-        state.boundary_neighbors.for_each(i, [&](int b) {
-          self += rho0 * world.boundary.volume[b] * kernel.gradient(x.col(i) - state.boundary().position.col(b));
-        });
+        const NeighborList& near = state.boundary_neighbors;
+        for (int q = near.offset[i]; q < near.offset[i + 1]; ++q)
+          self += rho0 * world.boundary.volume[near.index[q]] * slopes.boundary_gradient(i, q);
       }
       int k = start[r];
       bool placed = false;
@@ -294,11 +295,10 @@ RowMatrix rows_on(const ParticleState<Dim>& state, const std::vector<int>& parti
     const int b = samples[r - fluid_rows];
     const double rho = state.sample_density[b];
     const double factor = rho > 0 ? rho0 / (rho * rho) : 0.0;
-    const Vec<Dim> xb = state.boundary().position.col(b);
     const Columns c = sample_fluid(r - fluid_rows);
     int k = start[r];
     for (const int* j = c.begin; j != c.end; ++j)
-      put_entry<Dim>(R, k, *j, Vec<Dim>(-factor * m * kernel.gradient(Vec<Dim>(x.col(*j) - xb))));
+      put_entry<Dim>(R, k, *j, Vec<Dim>(-factor * m * slopes.sample_gradient(*j, b)));
   }
   return R;
 }

@@ -118,6 +118,10 @@ class ParticleState {
   Points<Dim> position;
   NeighborList fluid_neighbors, boundary_neighbors;
   std::vector<double> density;
+  /// W'(r)/r of every pair of fluid_neighbors and of boundary_neighbors (aligned with their
+  /// index arrays), from the density's kernel evaluations: grad W = slope r, bit for bit
+  /// Kernel::gradient's (compute_density_and_slopes), for the bulk rows.
+  std::vector<double> fluid_slope, boundary_slope;
   bool valid = false;
   double time = 0;               // the time the colliders are evaluated at (t^{n+1})
   double neighbor_seconds = 0;   // accumulated cost of update()
@@ -165,9 +169,9 @@ class ParticleState {
   /// Densities of the fluid and the samples at `position` on the current lists; the time
   /// since `start` goes to neighbor_seconds.
   void refresh_densities(std::chrono::steady_clock::time_point start) {
-    compute_density(world_->kernel, position, world_->fluid.mass, fluid_neighbors,
-                    boundary(), has_boundary() ? &boundary_neighbors : nullptr,
-                    world_->rest_density, density);
+    compute_density_and_slopes(world_->kernel, position, world_->fluid.mass, fluid_neighbors, boundary(),
+                               has_boundary() ? &boundary_neighbors : nullptr, world_->rest_density, density,
+                               fluid_slope, boundary_slope);
     if (has_boundary()) compute_sample_density();
     neighbor_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

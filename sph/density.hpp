@@ -32,6 +32,47 @@ void compute_density(const Kernel<Dim>& kernel, const Points<Dim>& x, double mas
   }
 }
 
+/// compute_density, and with it the radial slope W'(r)/r of every listed pair, the factor of
+/// grad W(r) = (W'(r)/r) r (r = x_i - x_j, or x_i - x_b for a boundary pair; 0 at r = 0, as
+/// Kernel::gradient), from the same kernel evaluation: fluid_slope is aligned with
+/// fluid_neighbors.index and boundary_slope with boundary_neighbors->index. The densities are
+/// compute_density's bit for bit, and slope times r is Kernel::gradient's vector bit for bit.
+template <int Dim>
+void compute_density_and_slopes(const Kernel<Dim>& kernel, const Points<Dim>& x, double mass,
+                                const NeighborList& fluid_neighbors, const BoundarySamples<Dim>& boundary,
+                                const NeighborList* boundary_neighbors, double rest_density,
+                                std::vector<double>& density, std::vector<double>& fluid_slope,
+                                std::vector<double>& boundary_slope) {
+  const int n = static_cast<int>(x.cols());
+  density.resize(n);
+  fluid_slope.resize(fluid_neighbors.index.size());
+  boundary_slope.resize(boundary_neighbors ? boundary_neighbors->index.size() : 0);
+  const double self = mass * kernel.radial(0.0).value;
+  auto slope = [](const KernelRadial& k, double length) { return length <= 0.0 ? 0.0 : k.first / length; };
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) {
+    double rho = self;
+    for (int q = fluid_neighbors.offset[i]; q < fluid_neighbors.offset[i + 1]; ++q) {
+      const Vec<Dim> r = x.col(i) - x.col(fluid_neighbors.index[q]);
+      const double length = r.norm();
+      const KernelRadial k = kernel.radial(length);
+      rho += mass * k.value;
+      fluid_slope[q] = slope(k, length);
+    }
+    if (boundary_neighbors) {
+      for (int q = boundary_neighbors->offset[i]; q < boundary_neighbors->offset[i + 1]; ++q) {
+        const int b = boundary_neighbors->index[q];
+        const Vec<Dim> r = x.col(i) - boundary.position.col(b);
+        const double length = r.norm();
+        const KernelRadial k = kernel.radial(length);
+        rho += rest_density * boundary.volume[b] * k.value;
+        boundary_slope[q] = slope(k, length);
+      }
+    }
+    density[i] = rho;
+  }
+}
+
 /// Shepard (kernel-weighted) average of a per-particle field over the fluid around each
 /// particle, the particle included: out_i = sum_j W_ij q_j / sum_j W_ij.
 template <int Dim>
