@@ -57,8 +57,10 @@ void block_diagonal_inverse(const Eigen::MatrixXd& blocks, int size,
 
 /// RB's structure: every node a row of R touches, as a whole block of `size` columns; and for
 /// every entry of R, the position in RB of the first entry of its node's block.
-void build_rb_structure(const RowMatrix& R, int size, RowMatrix& RB,
+template <int Size>
+void build_rb_structure(const RowMatrix& R, int block_size, RowMatrix& RB,
                         std::vector<int>& block_of_entry) {
+  const int size = Size > 0 ? Size : block_size;  // a constant divisor: no integer division per entry
   const int m = static_cast<int>(R.rows());
   const int* outer = R.outerIndexPtr();
   const int* inner = R.innerIndexPtr();
@@ -90,7 +92,9 @@ void build_rb_structure(const RowMatrix& R, int size, RowMatrix& RB,
 /// The incidence node -> (rows touching it, ascending; their block's position in RB). Rows of
 /// weight 0 are in it too: their entries are zeros, so their couplings are, but the structure
 /// does not depend on the weights.
-void build_incidence(const RowMatrix& RB, int size, int nodes, SchurPattern& pattern) {
+template <int Size>
+void build_incidence(const RowMatrix& RB, int block_size, int nodes, SchurPattern& pattern) {
+  const int size = Size > 0 ? Size : block_size;
   const int m = static_cast<int>(RB.rows());
   const int* outer = RB.outerIndexPtr();
   const int* inner = RB.innerIndexPtr();
@@ -113,8 +117,10 @@ void build_incidence(const RowMatrix& RB, int size, int nodes, SchurPattern& pat
 /// coupled where they share a node. The upper part of each column is gathered unsorted (the rows
 /// k < l sharing a node with row l: at each node those before l, its rows being ascending) and
 /// put in order by a transpose, which makes it the lower triangle (S is symmetric), O(nnz).
-void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
+template <int Size>
+void build_s_structure(const RowMatrix& RB, int block_size, SchurPattern& pattern,
                        Eigen::SparseMatrix<double>& S) {
+  const int size = Size > 0 ? Size : block_size;
   const int m = static_cast<int>(RB.rows());
   const int* outer = RB.outerIndexPtr();
   const int* inner = RB.innerIndexPtr();
@@ -167,7 +173,9 @@ void build_s_structure(const RowMatrix& RB, int size, SchurPattern& pattern,
 
 /// Whether every node a row of R touches has all `size` of its entries in that row (then R and
 /// R B^{-1} have the same structure, block for block).
-bool whole_node_blocks(const RowMatrix& R, int size) {
+template <int Size>
+bool whole_node_blocks(const RowMatrix& R, int block_size) {
+  const int size = Size > 0 ? Size : block_size;
   const int* inner = R.innerIndexPtr();
   for (int k = 0; k < R.rows(); ++k) {
     const int end = R.outerIndexPtr()[k + 1];
@@ -180,6 +188,7 @@ bool whole_node_blocks(const RowMatrix& R, int size) {
   return true;
 }
 
+template <int Size>
 void build_pattern(const StructuredHessian& h, SchurSystem& system) {
   SchurPattern& pattern = system.pattern;
   const RowMatrix& R = h.rows;
@@ -188,10 +197,10 @@ void build_pattern(const StructuredHessian& h, SchurSystem& system) {
   pattern.rows_inner.assign(R.innerIndexPtr(), R.innerIndexPtr() + R.nonZeros());
   pattern.block_size = h.block_size;
   system.Ra = R;
-  pattern.whole_blocks = whole_node_blocks(R, h.block_size);
-  build_rb_structure(R, h.block_size, system.RB, pattern.block_of_entry);
-  build_incidence(system.RB, h.block_size, h.nodes(), pattern);
-  build_s_structure(system.RB, h.block_size, pattern, system.S);
+  pattern.whole_blocks = whole_node_blocks<Size>(R, h.block_size);
+  build_rb_structure<Size>(R, h.block_size, system.RB, pattern.block_of_entry);
+  build_incidence<Size>(system.RB, h.block_size, h.nodes(), pattern);
+  build_s_structure<Size>(system.RB, h.block_size, pattern, system.S);
   system.active.resize(m);
   for (int k = 0; k < m; ++k) system.active[k] = k;
   pattern.valid = true;
@@ -325,7 +334,14 @@ void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
     system.pattern.valid = false;
     return;
   }
-  if (!same_structure(system.pattern, h)) build_pattern(h, system);
+  if (!same_structure(system.pattern, h)) {
+    if (h.block_size == 2)
+      build_pattern<2>(h, system);
+    else if (h.block_size == 3)
+      build_pattern<3>(h, system);
+    else
+      build_pattern<0>(h, system);
+  }
   if (h.block_size == 2) {
     fill_rows<2>(h, system);
     fill_s<2>(h, system);
