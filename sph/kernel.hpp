@@ -33,7 +33,8 @@ struct KernelRadial {
 template <int Dim>
 class Kernel {
  public:
-  Kernel(KernelType type, double support_radius) : type_(type), support_radius_(support_radius) {
+  Kernel(KernelType type, double support_radius)
+      : type_(type), support_radius_(support_radius), inverse_support_(1.0 / support_radius) {
     const double pi = 3.14159265358979323846;
     const double r_s = support_radius;
     if (type == KernelType::cubic_spline) {
@@ -54,7 +55,7 @@ class Kernel {
     KernelRadial k;
     const double q = r / support_radius_;
     if (q >= 1.0) return k;
-    const double inv = 1.0 / support_radius_;
+    const double inv = inverse_support_;  // 1 / r_s, the same number, not divided again per pair
     if (type_ == KernelType::cubic_spline) {
       if (q <= 0.5) {
         k.value = 6.0 * (q * q * q - q * q) + 1.0;
@@ -99,6 +100,7 @@ class Kernel {
  private:
   KernelType type_;
   double support_radius_;
+  double inverse_support_;
   double normalisation_ = 0;
 };
 
