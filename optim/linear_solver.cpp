@@ -8,10 +8,25 @@
 #include <amd.h>
 #include <cholmod.h>
 #include <omp.h>
+#include <time.h>
 #include <algorithm>
 #include <chrono>
 #include <optional>
 #include <stdexcept>
+
+// Debian's CHOLMOD is built with its statistics timers on: a supernodal factorization reads
+// SuiteSparse_time() before and after every BLAS call (about 840 reads per factorization of the
+// 800-particle dam break's S, 620 000 in its run), and the library's version reads
+// CLOCK_MONOTONIC, 30 ns a read on this kind of virtual machine: 1.5 % of the run. This
+// definition, which the dynamic linker binds CHOLMOD's calls to instead of the library's, reads
+// the coarse clock (6 ns): the statistics, which ipsph never reads, keep their meaning at the
+// clock tick's resolution. Nothing else in SuiteSparse uses the time (docs/performance.md,
+// "CHOLMOD's timers").
+extern "C" double SuiteSparse_time(void) {
+  timespec t;
+  clock_gettime(CLOCK_MONOTONIC_COARSE, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 namespace ipsph {
 

@@ -6,20 +6,48 @@
 // into a fresh solver (a resumed run) factorizes bit for bit as the solver it came from. A
 // fresh ordering of a large 3D factor is METIS's nested dissection, where it takes fewer flops
 // than AMD's; a small 2D one stays AMD's. A matrix given as its lower triangle alone (the Schur
-// step's S) is ordered, carried and factorized as the whole one.
+// step's S) is ordered, carried and factorized as the whole one. CHOLMOD's statistics timers
+// read ipsph's coarse-clock SuiteSparse_time (optim/linear_solver.cpp), not the library's.
 
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Sparse>
+#include <chrono>
+#include <thread>
 #include <limits>
 #include <map>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "optim/linear_solver.hpp"
 
+extern "C" double SuiteSparse_time(void);
+
 namespace ipsph {
 namespace {
+
+TEST(SparseCholesky, CholmodsTimersReadTheCoarseClockOfIpsph) {
+  // The dynamic linker resolves CHOLMOD's calls in the global scope, where the executable's
+  // definition comes first: the one dlsym finds there is the one CHOLMOD calls.
+  void* found = dlsym(RTLD_DEFAULT, "SuiteSparse_time");
+  ASSERT_NE(found, nullptr);
+  Dl_info where{};
+  ASSERT_NE(dladdr(found, &where), 0);
+  ASSERT_NE(where.dli_fname, nullptr);
+  EXPECT_EQ(std::string(where.dli_fname).find("suitesparseconfig"), std::string::npos)
+      << "CHOLMOD would read the library's clock, in " << where.dli_fname;
+  // Still seconds of a monotonic clock, to the coarse clock's tick (a few milliseconds).
+  using Clock = std::chrono::steady_clock;
+  const double t0 = SuiteSparse_time();
+  const auto start = Clock::now();
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const double elapsed = SuiteSparse_time() - t0;
+  const double measured = std::chrono::duration<double>(Clock::now() - start).count();
+  EXPECT_NEAR(elapsed, measured, 0.02);
+  EXPECT_GT(elapsed, 0.03);
+}
 
 /// An SPD matrix over the points `ids` of a random 2D cloud: 1 + (neighbour count) on the
 /// diagonal, -1 between points closer than `radius`; row k is point ids[k].
