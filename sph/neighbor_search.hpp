@@ -112,6 +112,18 @@ class CellGrid {
     return used + found;
   }
 
+  /// Sorts a neighbour list in place: insertion sort for the lists of a few dozen a query
+  /// finds (std::sort's introsort paid its partitioning on them), std::sort beyond.
+  static void sort_short(int* first, int* last) {
+    if (last - first > 64) return std::sort(first, last);
+    for (int* p = first + 1; p < last; ++p) {
+      const int v = *p;
+      int* q = p;
+      for (; q > first && q[-1] > v; --q) *q = q[-1];
+      *q = v;
+    }
+  }
+
   /// Neighbour lists of every column of `queries` among the sources (sorted by index).
   /// With exclude_self, query i skips source i (use when queries and sources are one set).
   /// One pass over the cells: each thread gathers its contiguous (static) share of the queries
@@ -129,7 +141,7 @@ class CellGrid {
       for (int i = 0; i < n; ++i) {
         const size_t begin = used;
         used = append_near(queries.col(i), exclude_self ? i : -1, mine, used);
-        std::sort(mine.begin() + static_cast<long>(begin), mine.begin() + static_cast<long>(used));
+        sort_short(mine.data() + begin, mine.data() + used);
         list.offset[i + 1] = static_cast<int>(used - begin);
       }
       mine.resize(used);
