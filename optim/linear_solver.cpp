@@ -21,10 +21,15 @@
 // definition, which the dynamic linker binds CHOLMOD's calls to instead of the library's, reads
 // the coarse clock (6 ns): the statistics, which ipsph never reads, keep their meaning at the
 // clock tick's resolution. Nothing else in SuiteSparse uses the time (docs/performance.md,
-// "CHOLMOD's timers").
+// "CHOLMOD's timers"). It overrides the shared libsuitesparseconfig only: a static one would
+// define it twice.
 extern "C" double SuiteSparse_time(void) {
   timespec t;
+#ifdef CLOCK_MONOTONIC_COARSE
   clock_gettime(CLOCK_MONOTONIC_COARSE, &t);
+#else
+  clock_gettime(CLOCK_MONOTONIC, &t);
+#endif
   return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstring>
 #include <memory>
 #include <random>
 #include <vector>
@@ -83,7 +84,9 @@ void expect_same_rows(const Matrix& got, const Matrix& expected) {
   ASSERT_EQ(got.nonZeros(), expected.nonZeros());
   ASSERT_TRUE(std::equal(got.outerIndexPtr(), got.outerIndexPtr() + got.rows() + 1, expected.outerIndexPtr()));
   ASSERT_TRUE(std::equal(got.innerIndexPtr(), got.innerIndexPtr() + got.nonZeros(), expected.innerIndexPtr()));
-  for (long k = 0; k < got.nonZeros(); ++k) ASSERT_EQ(got.valuePtr()[k], expected.valuePtr()[k]) << "entry " << k;
+  // Bits, not ==: a -0 where the kernel gives +0 would be another row.
+  for (long k = 0; k < got.nonZeros(); ++k)
+    ASSERT_EQ(std::memcmp(got.valuePtr() + k, expected.valuePtr() + k, sizeof(double)), 0) << "entry " << k;
 }
 
 template <int Dim>
@@ -153,10 +156,57 @@ void check_rows() {
   long differ = 0;
   for (long k = 0; k < right.nonZeros(); ++k) differ += wrong.valuePtr()[k] != right.valuePtr()[k];
   EXPECT_GT(differ, 0);
+  // And the boundary slopes are read too (by the particles' rows and the samples').
+  ParticleState<Dim> scaled = *c.state;
+  for (double& slope : scaled.boundary_slope) slope *= 1.0 + 1e-9;
+  const auto wrong_boundary = BulkEnergy<Dim>::volume_ratio_rows(scaled, particles, samples);
+  long boundary_differ = 0;
+  for (long k = 0; k < right.nonZeros(); ++k)
+    boundary_differ += wrong_boundary.valuePtr()[k] != right.valuePtr()[k];
+  EXPECT_GT(boundary_differ, 0);
+}
+
+/// The rows on states reached the ways the solver reaches them: shared candidates moved along
+/// a walk (the default), Verlet lists kept across updates, and lists kept for a nearby point.
+template <int Dim>
+void check_rows_after_moves() {
+  SlopeCase<Dim> c;
+  const std::vector<int> particles = c.all_particles();
+  auto candidates = std::make_shared<NeighborCandidates<Dim>>();
+  ParticleState<Dim> shared(c.world), verlet(c.world);
+  shared.share_candidates(candidates, 0.1 * c.world.support_radius());
+  verlet.set_skin(0.3 * c.world.support_radius());
+  Points<Dim> x = c.world.fluid.position;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> step(-0.01 * c.world.support_radius(), 0.01 * c.world.support_radius());
+  auto expect_kernel_rows = [&](const ParticleState<Dim>& state) {
+    std::vector<int> samples;
+    for (int b = 0; b < state.boundary().size(); ++b)
+      if (state.sample_density[b] > 0) samples.push_back(b);
+    ParticleState<Dim> plain = state;
+    plain.fluid_slope.clear();
+    plain.boundary_slope.clear();
+    expect_same_rows(BulkEnergy<Dim>::volume_ratio_rows(state, particles, samples),
+                     BulkEnergy<Dim>::volume_ratio_rows(plain, particles, samples));
+  };
+  for (int k = 0; k < 6; ++k) {
+    for (int i = 0; i < x.cols(); ++i)
+      for (int d = 0; d < Dim; ++d) x(d, i) += step(rng);
+    shared.update(x);
+    verlet.update(x);
+    expect_kernel_rows(shared);
+    expect_kernel_rows(verlet);
+    ParticleState<Dim> near = shared;
+    near.update_keeping_lists(x + 1e-3 * Points<Dim>::Ones(Dim, x.cols()) * c.world.spacing);
+    expect_kernel_rows(near);
+  }
+  EXPECT_GT(verlet.fluid_neighbors.index.size(), shared.fluid_neighbors.index.size());  // pairs beyond r_s
 }
 
 TEST(PairSlopes, RowsFromTheSlopesAreTheKernelsBitForBit2D) { check_rows<2>(); }
 TEST(PairSlopes, RowsFromTheSlopesAreTheKernelsBitForBit3D) { check_rows<3>(); }
+TEST(PairSlopes, RowsAfterMovesAreTheKernelsBitForBit2D) { check_rows_after_moves<2>(); }
+TEST(PairSlopes, RowsAfterMovesAreTheKernelsBitForBit3D) { check_rows_after_moves<3>(); }
 
 }  // namespace
 }  // namespace ipsph

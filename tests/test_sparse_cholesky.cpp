@@ -45,7 +45,7 @@ TEST(SparseCholesky, CholmodsTimersReadTheCoarseClockOfIpsph) {
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
   const double elapsed = SuiteSparse_time() - t0;
   const double measured = std::chrono::duration<double>(Clock::now() - start).count();
-  EXPECT_NEAR(elapsed, measured, 0.02);
+  EXPECT_NEAR(elapsed, measured, 0.05);  // a tick of the coarse clock is 1-10 ms
   EXPECT_GT(elapsed, 0.03);
 }
 
