@@ -3,7 +3,6 @@
 // kernel evaluations) instead of evaluated again.
 
 #include <algorithm>
-#include <cassert>
 
 #include "energy/particle_state.hpp"
 
@@ -16,8 +15,9 @@ namespace ipsph {
 /// goes to the kernel too, which gives +0 where 0 * r could give -0.
 ///
 /// The slopes are those of the state's last update (ParticleState::refresh_densities); code that
-/// changes a state's positions or lists without an update must not build rows on it. A debug
-/// build checks one pair per state against the kernel.
+/// changes a state's positions or lists without an update must not build rows on it (the sizes
+/// are checked, not the values: tests/test_pair_slopes.cpp builds rows on corrupted slopes on
+/// purpose).
 template <int Dim>
 class PairSlopes {
  public:
@@ -27,16 +27,7 @@ class PairSlopes {
         x_(state.position),
         fluid_(state.fluid_slope.size() == state.fluid_neighbors.index.size()),
         boundary_(state.has_boundary() &&
-                  state.boundary_slope.size() == state.boundary_neighbors.index.size()) {
-#ifndef NDEBUG
-    if (fluid_ && !state.fluid_neighbors.index.empty()) {
-      int i = 0;
-      while (state.fluid_neighbors.offset[i + 1] == 0) ++i;
-      const Vec<Dim> r = x_.col(i) - x_.col(state.fluid_neighbors.index[0]);
-      assert((state.fluid_slope[0] * r - kernel_.gradient(r)).norm() == 0 && "stale pair slopes");
-    }
-#endif
-  }
+                  state.boundary_slope.size() == state.boundary_neighbors.index.size()) {}
 
   int fluid_begin(int i) const { return fluid_ ? state_.fluid_neighbors.offset[i] : 0; }
 
