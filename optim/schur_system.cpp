@@ -321,6 +321,14 @@ void fill_s(const StructuredHessian& h, SchurSystem& system) {
   }
 }
 
+/// The pattern (built where R's structure changed), then the values, for one block size (0: any).
+template <int Size>
+void form_on_pattern(const StructuredHessian& h, SchurSystem& system) {
+  if (!same_structure(system.pattern, h)) build_pattern<Size>(h, system);
+  fill_rows<Size>(h, system);
+  fill_s<Size>(h, system);
+}
+
 }  // namespace
 
 void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
@@ -334,24 +342,12 @@ void form_schur_system(const StructuredHessian& h, SchurSystem& system) {
     system.pattern.valid = false;
     return;
   }
-  if (!same_structure(system.pattern, h)) {
-    if (h.block_size == 2)
-      build_pattern<2>(h, system);
-    else if (h.block_size == 3)
-      build_pattern<3>(h, system);
-    else
-      build_pattern<0>(h, system);
-  }
-  if (h.block_size == 2) {
-    fill_rows<2>(h, system);
-    fill_s<2>(h, system);
-  } else if (h.block_size == 3) {
-    fill_rows<3>(h, system);
-    fill_s<3>(h, system);
-  } else {
-    fill_rows<0>(h, system);
-    fill_s<0>(h, system);
-  }
+  if (h.block_size == 2)
+    form_on_pattern<2>(h, system);
+  else if (h.block_size == 3)
+    form_on_pattern<3>(h, system);
+  else
+    form_on_pattern<0>(h, system);
 }
 
 bool schur_row_names(const StructuredHessian& hessian, const SchurSystem& system, std::vector<int>& names) {

@@ -21,6 +21,24 @@ namespace {
 
 using testing_support::tank_world;
 
+/// The same state without its slopes: the rows then take every gradient from the kernel.
+template <int Dim>
+ParticleState<Dim> without_slopes(const ParticleState<Dim>& state) {
+  ParticleState<Dim> plain = state;
+  plain.fluid_slope.clear();
+  plain.boundary_slope.clear();
+  return plain;
+}
+
+/// The boundary samples with fluid neighbours (those that carry rows).
+template <int Dim>
+std::vector<int> samples_with_fluid(const ParticleState<Dim>& state) {
+  std::vector<int> samples;
+  for (int b = 0; b < state.boundary().size(); ++b)
+    if (state.sample_density[b] > 0) samples.push_back(b);
+  return samples;
+}
+
 /// A compressed, jittered block in a tank: every particle has fluid and most have sample
 /// neighbours.
 template <int Dim>
@@ -35,26 +53,12 @@ struct SlopeCase {
     state->update(world.fluid.position);
   }
 
-  /// The same state without its slopes: the rows then take every gradient from the kernel.
-  ParticleState<Dim> without_slopes() const {
-    ParticleState<Dim> plain = *state;
-    plain.fluid_slope.clear();
-    plain.boundary_slope.clear();
-    return plain;
-  }
-
   std::vector<int> all_particles() const {
     std::vector<int> particles(state->size());
     for (int i = 0; i < state->size(); ++i) particles[i] = i;
     return particles;
   }
 
-  std::vector<int> samples_with_fluid() const {
-    std::vector<int> samples;
-    for (int b = 0; b < state->boundary().size(); ++b)
-      if (state->sample_density[b] > 0) samples.push_back(b);
-    return samples;
-  }
 };
 
 /// Every fluid pair and every (sample, fluid) pair within `radius`, ascending: wider lists than
@@ -127,9 +131,9 @@ TEST(PairSlopes, DensitiesAndGradientsAreTheKernelsBitForBit3D) { check_densitie
 template <int Dim>
 void check_rows() {
   const SlopeCase<Dim> c;
-  const std::vector<int> particles = c.all_particles(), samples = c.samples_with_fluid();
+  const std::vector<int> particles = c.all_particles(), samples = samples_with_fluid(*c.state);
   ASSERT_FALSE(samples.empty());
-  const ParticleState<Dim> plain = c.without_slopes();
+  const ParticleState<Dim> plain = without_slopes(*c.state);
   // The state's exact lists.
   expect_same_rows(BulkEnergy<Dim>::volume_ratio_rows(*c.state, particles, samples),
                    BulkEnergy<Dim>::volume_ratio_rows(plain, particles, samples));
@@ -180,14 +184,9 @@ void check_rows_after_moves() {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> step(-0.01 * c.world.support_radius(), 0.01 * c.world.support_radius());
   auto expect_kernel_rows = [&](const ParticleState<Dim>& state) {
-    std::vector<int> samples;
-    for (int b = 0; b < state.boundary().size(); ++b)
-      if (state.sample_density[b] > 0) samples.push_back(b);
-    ParticleState<Dim> plain = state;
-    plain.fluid_slope.clear();
-    plain.boundary_slope.clear();
+    const std::vector<int> samples = samples_with_fluid(state);
     expect_same_rows(BulkEnergy<Dim>::volume_ratio_rows(state, particles, samples),
-                     BulkEnergy<Dim>::volume_ratio_rows(plain, particles, samples));
+                     BulkEnergy<Dim>::volume_ratio_rows(without_slopes(state), particles, samples));
   };
   for (int k = 0; k < 6; ++k) {
     for (int i = 0; i < x.cols(); ++i)
