@@ -8,6 +8,7 @@
 #include <_hypre_parcsr_ls.h>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <memory>
 #include <numeric>
 #include <stdexcept>
@@ -81,8 +82,9 @@ HYPRE_ParVector fill(IjVector& ij, const Eigen::VectorXd& v, const std::vector<H
 
 /// BoomerAMG as a preconditioner: one V-cycle, HMIS coarsening with extended+i interpolation
 /// (hypre's recommendation for unstructured problems), below aggressive coarsening with multipass
-/// interpolation on the top levels (AmgPcgSettings), and l1-scaled symmetric hybrid Gauss-Seidel
-/// so that the preconditioner stays symmetric, as CG needs. (On one rank and Debian's hypre,
+/// interpolation on the top levels (AmgPcgSettings), and l1-scaled hybrid Gauss-Seidel, either a
+/// forward sweep down and a backward sweep up or the symmetric sweep at both ends, so that the
+/// preconditioner stays symmetric, as CG needs. (On one rank and Debian's hypre,
 /// which has no OpenMP, l1 scaling changes nothing; across MPI ranks it keeps the hybrid
 /// smoother convergent.) Without the aggressive level, HMIS halved the rows per level while the
 /// entries per row grew from 32 to 121: the coarse levels held 2.5x the entries of S, and the
@@ -98,15 +100,33 @@ void configure(Amg& amg, const AmgPcgSettings& settings) {
   HYPRE_BoomerAMGSetPMaxElmts(solver, 4);
   HYPRE_BoomerAMGSetAggNumLevels(solver, settings.aggressive_levels);
   HYPRE_BoomerAMGSetAggInterpType(solver, 4);  // multipass (hypre 2.26's default, pinned)
-  HYPRE_BoomerAMGSetRelaxType(solver, 8);
+  HYPRE_BoomerAMGSetRelaxType(solver, 8);  // the coarsest level keeps hypre's direct solve
+  if (settings.split_sweeps) {
+    HYPRE_BoomerAMGSetCycleRelaxType(solver, 13, 1);  // down: forward
+    HYPRE_BoomerAMGSetCycleRelaxType(solver, 14, 2);  // up: backward, the down sweep's transpose
+  }
   HYPRE_BoomerAMGSetNumSweeps(solver, 1);
   HYPRE_BoomerAMGSetStrongThreshold(solver, settings.strong_threshold);
 }
 
-/// The hierarchy's setup when it is kept from an earlier solve: nothing to do.
-HYPRE_Int keep_hierarchy(HYPRE_Solver, HYPRE_ParCSRMatrix, HYPRE_ParVector, HYPRE_ParVector) { return 0; }
+/// The preconditioner's own matrix (the filtered S) with its hierarchy: hypre's PCG hands its
+/// preconditioner the matrix it iterates on, which these calls replace.
+struct Preconditioner {
+  HYPRE_Solver amg = nullptr;
+  HYPRE_ParCSRMatrix matrix = nullptr;
+  bool kept = false;
+};
+HYPRE_Int precondition_setup(HYPRE_Solver data, HYPRE_ParCSRMatrix, HYPRE_ParVector b, HYPRE_ParVector x) {
+  auto* p = reinterpret_cast<Preconditioner*>(data);
+  return p->kept ? 0 : HYPRE_BoomerAMGSetup(p->amg, p->matrix, b, x);
+}
+HYPRE_Int precondition(HYPRE_Solver data, HYPRE_ParCSRMatrix, HYPRE_ParVector b, HYPRE_ParVector x) {
+  auto* p = reinterpret_cast<Preconditioner*>(data);
+  return HYPRE_BoomerAMGSolve(p->amg, p->matrix, b, x);
+}
 
-void configure(Pcg& pcg, const AmgPcgSettings& settings, const Amg& amg, bool kept) {
+
+void configure(Pcg& pcg, const AmgPcgSettings& settings, Preconditioner& preconditioner) {
   check(HYPRE_ParCSRPCGCreate(MPI_COMM_WORLD, &pcg.handle), "ParCSRPCGCreate");
   HYPRE_Solver solver = pcg.handle;
   HYPRE_PCGSetMaxIter(solver, settings.max_iterations);
@@ -114,8 +134,8 @@ void configure(Pcg& pcg, const AmgPcgSettings& settings, const Amg& amg, bool ke
   HYPRE_PCGSetAbsoluteTol(solver, settings.absolute_tolerance);
   HYPRE_PCGSetTwoNorm(solver, 1);
   HYPRE_PCGSetPrintLevel(solver, 0);
-  HYPRE_ParCSRPCGSetPrecond(solver, HYPRE_BoomerAMGSolve, kept ? keep_hierarchy : HYPRE_BoomerAMGSetup,
-                            amg.handle);
+  HYPRE_ParCSRPCGSetPrecond(solver, precondition, precondition_setup,
+                            reinterpret_cast<HYPRE_Solver>(&preconditioner));
 }
 
 hypre_ParAMGData* amg_data(const Amg& amg) {
@@ -254,6 +274,19 @@ AmgPcgSolver::Fit AmgPcgSolver::fit_of(const std::vector<int>& rows, const AmgPc
   return Fit::none;
 }
 
+Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<double>& A, double drop) {
+  const Eigen::VectorXd d = A.diagonal();
+  Eigen::VectorXd lumped = d;
+  Eigen::SparseMatrix<double> F = A;
+  F.prune([&](Eigen::Index i, Eigen::Index j, double v) {
+    if (i == j || std::abs(v) >= drop * std::sqrt(d[i] * d[j])) return true;
+    lumped[i] += std::abs(v);
+    return false;
+  });
+  for (int k = 0; k < F.outerSize(); ++k) F.coeffRef(k, k) = lumped[k];
+  return F;
+}
+
 AmgPcgSolver::AmgPcgSolver() = default;
 AmgPcgSolver::~AmgPcgSolver() = default;
 void AmgPcgSolver::forget() { kept_.reset(); }
@@ -301,6 +334,9 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   IjMatrix ij_matrix;
   IjVector ij_rhs, ij_solution;
   const HYPRE_ParCSRMatrix matrix = fill(ij_matrix, matrix_in);
+  IjMatrix ij_filtered;
+  const HYPRE_ParCSRMatrix smoothed = settings.preconditioner_drop > 0
+      ? fill(ij_filtered, preconditioner_matrix(matrix_in, settings.preconditioner_drop)) : matrix;
   const HYPRE_ParVector rhs = fill(ij_rhs, b_in, indices), solution = fill(ij_solution, x_in, indices);
   // Declared after the matrix and vectors: a hierarchy that is not kept goes before them.
   std::unique_ptr<Kept> fresh;
@@ -310,8 +346,9 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   }
   Kept& hierarchy = reuse ? *kept_ : *fresh;
   Pcg pcg;
-  configure(pcg, settings, hierarchy.amg, reuse);
-  if (reuse) refresh_finest_norms(hierarchy.amg, matrix);
+  Preconditioner preconditioner{hierarchy.amg.handle, smoothed, reuse};
+  configure(pcg, settings, preconditioner);
+  if (reuse) refresh_finest_norms(hierarchy.amg, smoothed);
   check(HYPRE_ParCSRPCGSetup(pcg.handle, matrix, rhs, solution), "PCG setup");
   report.setup_s = seconds_since(start);
   report.level_rows = level_rows(hierarchy.amg, static_cast<int>(matrix_in.rows()));

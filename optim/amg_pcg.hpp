@@ -25,6 +25,19 @@ struct AmgPcgSettings {
   // 3x on the 2D scaling states at 10^4-10^5 rows; CG then takes from 2 fewer to 8 more
   // iterations per solve in 2D (12 more in 3D). 0 is the plain HMIS hierarchy.
   int aggressive_levels = 1;
+  // The smoother: true, one forward l1 hybrid Gauss-Seidel sweep going down the V-cycle and one
+  // backward sweep coming up (hypre's relax 13 and 14), so that the cycle stays symmetric with
+  // half the finest-level sweeps; false, the symmetric sweep (forward then backward, relax 8) at
+  // both ends. On the 2D scaling state at 10^5 rows the split cycle took 28 CG iterations
+  // against 23 in 0.42 s against 0.53-0.75 s (docs/performance.md, "Iterative path").
+  bool split_sweeps = true;
+  // The preconditioner's matrix (preconditioner_matrix below; 0: A itself). CG iterates on A
+  // either way. S of the 2D scaling state at 10^4 rows has 31 off-diagonal entries per row, 37 %
+  // of them below 1e-3 of their diagonals (pairs near 2 r_s that share only the edges of two
+  // supports): at 0.01 a CG iteration's smoothing and residual run on about 60 % of the entries,
+  // for the same CG iterations or one or two more; 3e-2 took 150 CG iterations against 30 (2D,
+  // 10^4 rows), so 0.01 keeps a factor of 3 from that edge (docs/performance.md).
+  double preconditioner_drop = 0.01;
   // AmgPcgSolver only: keep the hierarchy for the next solve on the same rows, and set up
   // afresh after a solve on a kept one took more than reuse_growth times the CG iterations of
   // the first two solves on it (the larger, the second only if on the same rows; at least 4). 1.25: on the 2D scaling state at 10^5
@@ -45,6 +58,13 @@ struct AmgPcgReport {
   std::vector<int> level_rows;  // rows of each level of the AMG hierarchy, finest first
   bool reused_hierarchy = false;  // the V-cycles ran on a hierarchy set up by an earlier solve
 };
+
+/// The matrix the preconditioner is set up on and smooths with (AmgPcgSettings::
+/// preconditioner_drop): A without its off-diagonal entries below drop x sqrt(a_ii a_jj), the
+/// magnitude of each dropped entry added to both of its diagonals. That is A plus a sum of
+/// positive semidefinite pair terms |a| (e_i e_i^T + e_j e_j^T) - a (e_i e_j^T + e_j e_i^T), so
+/// it is SPD whenever A is, and x^T F x >= x^T A x. A is symmetric in full storage.
+Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<double>& A, double drop);
 
 /// Solves A x = b; x holds the start on entry (a warm start), the result on return. A is
 /// symmetric in full storage (column-major: by symmetry its columns are its rows). Not

@@ -23,6 +23,19 @@ Eigen::VectorXd PcgStep::warm_start(long rows) const {
   return lambda;
 }
 
+namespace {
+
+/// The multiple c lambda of the earlier multipliers closest to the solution in S's norm,
+/// c = lambda^T b / lambda^T S lambda: never a worse start than 0 in that norm.
+void scale_warm_start(const Eigen::SparseMatrix<double>& S, const Eigen::VectorXd& b, Eigen::VectorXd& lambda) {
+  if (lambda.size() == 0 || !lambda.any()) return;
+  const double curvature = lambda.dot(S * lambda);
+  const double c = curvature > 0 ? lambda.dot(b) / curvature : 0.0;
+  lambda *= std::isfinite(c) ? c : 0.0;
+}
+
+}  // namespace
+
 Eigen::VectorXd PcgStep::reduced_solve(const Eigen::VectorXd& rhs, long rows,
                                        LinearSolveTimings& timings) {
   const int m = system_.size();
@@ -30,11 +43,13 @@ Eigen::VectorXd PcgStep::reduced_solve(const Eigen::VectorXd& rhs, long rows,
   settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(m));
   settings.max_iterations = max_iterations_;
   settings.reuse_hierarchy = reuse_preconditioner_;
-  Eigen::VectorXd lambda = warm_start(rows);
   const auto expanding = StopwatchClock::now();
   const Eigen::SparseMatrix<double> whole = whole_schur_matrix(system_);  // hypre reads whole rows
   timings.factorization_s += seconds_since(expanding);
-  const AmgPcgReport report = amg_.solve(whole, tags_, schur_rhs(system_, rhs), lambda, settings);
+  const Eigen::VectorXd b = schur_rhs(system_, rhs);
+  Eigen::VectorXd lambda = warm_start(rows);
+  scale_warm_start(whole, b, lambda);
+  const AmgPcgReport report = amg_.solve(whole, tags_, b, lambda, settings);
   timings.factorization_s += report.setup_s;
   ++(report.reused_hierarchy ? timings.amg_reused_solves : timings.amg_setups);
   timings.solve_s += report.solve_s;

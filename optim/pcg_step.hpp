@@ -31,7 +31,8 @@ class PcgStep : public NewtonStepSolver {
   void forget_ordering() override { amg_.forget(); }
 
  private:
-  /// The previous multipliers on the active rows (0 where none, or if the rows changed).
+  /// The previous multipliers on the active rows (0 where none, or if the rows changed), before
+  /// they are scaled to the new right-hand side.
   Eigen::VectorXd warm_start(long rows) const;
   /// lambda of S lambda = R_a B^{-1} rhs for the formed system (at least one active row).
   Eigen::VectorXd reduced_solve(const Eigen::VectorXd& rhs, long rows, LinearSolveTimings& timings);

@@ -131,13 +131,18 @@ TEST(AmgReuse, AChangedMatrixOnTheSameRowsIsSolvedToTheTolerance) {
   EXPECT_LT(error_against_direct(changed, b, x), 1e-6);
   // Another matrix's coarse levels cost some iterations, not many.
   EXPECT_LE(kept.iterations, 2 * fresh.iterations + 5);
-  // A larger diagonal (as a row's weight change gives S): the smoother divides by the new one.
-  // With the setup's l1 norms kept instead, it over-relaxes and CG stops unconverged.
+  // A larger diagonal (as a row's weight change gives S), each on a hierarchy set up on A (one
+  // solve on another's would set up afresh after taking more than 1.25x its iterations): the
+  // smoother divides by the new diagonal. With the setup's l1 norms kept instead, it
+  // over-relaxes and CG stops unconverged.
   for (const double shift : {5.0, 50.0}) {
     Eigen::SparseMatrix<double> shifted = A;
     for (int k = 0; k < shifted.rows(); ++k) shifted.coeffRef(k, k) += shift;
+    AmgPcgSolver on_a;
     x.setZero();
-    const AmgPcgReport report = solver.solve(shifted, names_of(A.rows()), b, x, settings);
+    on_a.solve(A, names_of(A.rows()), b, x, settings);
+    x.setZero();
+    const AmgPcgReport report = on_a.solve(shifted, names_of(A.rows()), b, x, settings);
     EXPECT_TRUE(report.reused_hierarchy) << shift;
     EXPECT_TRUE(report.converged) << shift;
     EXPECT_LE((shifted * x - b).norm(), settings.absolute_tolerance) << shift;

@@ -247,6 +247,19 @@ void check_pcg_against_schur(double bulk_modulus, double dt) {
       LinearSolveTimings again;
       pcg.solve(h, rhs, &lambda, again);
       EXPECT_LT(again.cg_iterations, timings.cg_iterations);
+      // A right-hand side scaled, as a later Newton iteration's often is (1/50 of the first
+      // on the scaling states), or reversed: the start is the earlier answer scaled to it, c
+      // lambda with c = lambda^T b / lambda^T S lambda, already within the tolerance. (The
+      // earlier answer as it is would leave 98 % and 150 % of |b| to CG.)
+      for (const double scale : {0.02, -0.5}) {
+        LinearSolveTimings scaled;
+        Eigen::VectorXd scaled_lambda;
+        pcg.solve(h, scale * rhs, &scaled_lambda, scaled);
+        EXPECT_LE(scaled.cg_iterations, 1) << scale;
+        EXPECT_LT((scaled_lambda - scale * lambda_schur).lpNorm<Eigen::Infinity>(),
+                  1e-6 * std::abs(scale) * lambda_schur.lpNorm<Eigen::Infinity>())
+            << scale;
+      }
     }
   }
   EXPECT_LT(previous_difference, 1e-7);

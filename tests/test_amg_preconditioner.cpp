@@ -1,0 +1,107 @@
+// The matrix BoomerAMG is set up on and smooths with (preconditioner_matrix, optim/amg_pcg.hpp):
+//  (a) it is A without its weak off-diagonal entries, each dropped entry's magnitude added to
+//      both of its diagonals, so that F - A is positive semidefinite (F is SPD with A);
+//  (b) CG still iterates on A: with F as the preconditioner's matrix, the answer is A's to the
+//      tolerance, not F's, and agrees with a direct solve.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <Eigen/SparseCholesky>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "optim/amg_pcg.hpp"
+
+namespace ipsph {
+namespace {
+
+/// An SPD matrix on a side x side grid, each row coupled to the rows within three cells, with
+/// off-diagonal magnitudes spread over five decades (as the Schur complement's pairs near
+/// 2 r_s are far weaker than close ones) and both signs; diagonally dominant. Full storage.
+Eigen::SparseMatrix<double> spread_matrix(int side, unsigned seed) {
+  std::mt19937 random(seed);
+  std::uniform_real_distribution<double> decade(-5.0, 0.0), sign(-1.0, 1.0);
+  const int n = side * side;
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::VectorXd diagonal = Eigen::VectorXd::Constant(n, 0.01);
+  for (int i = 0; i < side; ++i)
+    for (int j = 0; j < side; ++j)
+      for (int di = 0; di <= 3; ++di)
+        for (int dj = -3; dj <= 3; ++dj) {
+          if (di == 0 && dj <= 0) continue;
+          const int k = i + di, l = j + dj;
+          if (k >= side || l < 0 || l >= side) continue;
+          const double w = std::pow(10.0, decade(random)) * (sign(random) < 0.8 ? -1.0 : 1.0);
+          const int a = i * side + j, b = k * side + l;
+          entries.emplace_back(a, b, w);
+          entries.emplace_back(b, a, w);
+          diagonal[a] += std::abs(w), diagonal[b] += std::abs(w);
+        }
+  for (int a = 0; a < n; ++a) entries.emplace_back(a, a, diagonal[a]);
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+TEST(PreconditionerMatrix, DropsWeakEntriesOntoTheDiagonalAndStaysAboveA) {
+  const Eigen::SparseMatrix<double> A = spread_matrix(12, 3);
+  const double drop = 0.01;
+  const Eigen::SparseMatrix<double> F = preconditioner_matrix(A, drop);
+  const Eigen::MatrixXd a = Eigen::MatrixXd(A), f = Eigen::MatrixXd(F);
+  Eigen::VectorXd dropped = Eigen::VectorXd::Zero(a.rows());
+  int kept = 0, gone = 0;
+  for (int i = 0; i < a.rows(); ++i)
+    for (int j = 0; j < a.cols(); ++j) {
+      if (i == j) continue;
+      if (a(i, j) == 0) {
+        EXPECT_EQ(f(i, j), 0.0);
+        continue;
+      }
+      if (std::abs(a(i, j)) >= drop * std::sqrt(a(i, i) * a(j, j))) {
+        EXPECT_EQ(f(i, j), a(i, j)) << i << "," << j;
+        ++kept;
+      } else {
+        EXPECT_EQ(f(i, j), 0.0) << i << "," << j;
+        dropped[i] += std::abs(a(i, j));
+        ++gone;
+      }
+    }
+  EXPECT_GT(kept, 0);
+  EXPECT_GT(gone, kept / 4);  // the matrix has weak entries to drop
+  for (int i = 0; i < a.rows(); ++i) EXPECT_NEAR(f(i, i), a(i, i) + dropped[i], 1e-14 * a(i, i));
+  EXPECT_EQ(F.nonZeros(), a.rows() + kept);
+  EXPECT_LT((f - f.transpose()).norm(), 1e-15 * f.norm());
+  // F - A is a sum of positive semidefinite pair terms (without the diagonal's share of the
+  // dropped entries it would not be: a dropped entry alone is indefinite).
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> difference(f - a);
+  EXPECT_GT(difference.eigenvalues().minCoeff(), -1e-12 * a.diagonal().maxCoeff());
+  // Nothing to drop at 0.
+  EXPECT_EQ((Eigen::MatrixXd(preconditioner_matrix(A, 0.0)) - a).norm(), 0.0);
+}
+
+TEST(PreconditionerMatrix, CgStillSolvesTheUnfilteredMatrix) {
+  const Eigen::SparseMatrix<double> A = spread_matrix(40, 7);
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(A.rows(), -1.0, 2.0);
+  const Eigen::VectorXd exact = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>(A).solve(b);
+  AmgPcgSettings settings;
+  settings.absolute_tolerance = 1e-10 * std::sqrt(static_cast<double>(A.rows()));
+  ASSERT_GT(settings.preconditioner_drop, 0.0);  // the default filters
+  for (const double drop : {0.0, settings.preconditioner_drop, 0.1}) {
+    settings.preconditioner_drop = drop;
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(A.rows());
+    const AmgPcgReport report = solve_amg_pcg(A, b, x, settings);
+    EXPECT_TRUE(report.converged) << drop;
+    EXPECT_LE((A * x - b).norm(), settings.absolute_tolerance) << drop;
+    EXPECT_LT((x - exact).lpNorm<Eigen::Infinity>(), 1e-8 * exact.lpNorm<Eigen::Infinity>()) << drop;
+    if (drop > 0) {
+      // The filtered matrix's own answer is another one: CG did not solve it.
+      const Eigen::SparseMatrix<double> F = preconditioner_matrix(A, drop);
+      EXPECT_GT((F * x - b).norm(), 1e3 * settings.absolute_tolerance) << drop;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace ipsph
