@@ -110,21 +110,27 @@ void configure(Amg& amg, const AmgPcgSettings& settings) {
 }
 
 /// The preconditioner's own matrix (the filtered S) with its hierarchy: hypre's PCG hands its
-/// preconditioner the matrix it iterates on, which these calls replace.
+/// preconditioner the matrix it iterates on, which these calls replace (hypre 2.26 has no
+/// separate preconditioner matrix for PCG).
 struct Preconditioner {
   HYPRE_Solver amg = nullptr;
   HYPRE_ParCSRMatrix matrix = nullptr;
-  bool kept = false;
+  bool kept = false;  // the hierarchy was set up by an earlier solve
 };
-HYPRE_Int precondition_setup(HYPRE_Solver data, HYPRE_ParCSRMatrix, HYPRE_ParVector b, HYPRE_ParVector x) {
+
+/// PCG's setup call: the hierarchy on the preconditioner's matrix, unless it is kept.
+HYPRE_Int precondition_setup(HYPRE_Solver data, HYPRE_ParCSRMatrix /*iterated*/, HYPRE_ParVector b,
+                             HYPRE_ParVector x) {
   auto* p = reinterpret_cast<Preconditioner*>(data);
   return p->kept ? 0 : HYPRE_BoomerAMGSetup(p->amg, p->matrix, b, x);
 }
-HYPRE_Int precondition(HYPRE_Solver data, HYPRE_ParCSRMatrix, HYPRE_ParVector b, HYPRE_ParVector x) {
+
+/// PCG's preconditioner: one V-cycle on the preconditioner's matrix.
+HYPRE_Int precondition(HYPRE_Solver data, HYPRE_ParCSRMatrix /*iterated*/, HYPRE_ParVector b,
+                       HYPRE_ParVector x) {
   auto* p = reinterpret_cast<Preconditioner*>(data);
   return HYPRE_BoomerAMGSolve(p->amg, p->matrix, b, x);
 }
-
 
 void configure(Pcg& pcg, const AmgPcgSettings& settings, Preconditioner& preconditioner) {
   check(HYPRE_ParCSRPCGCreate(MPI_COMM_WORLD, &pcg.handle), "ParCSRPCGCreate");
@@ -274,7 +280,8 @@ AmgPcgSolver::Fit AmgPcgSolver::fit_of(const std::vector<int>& rows, const AmgPc
   return Fit::none;
 }
 
-Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<double>& A, double drop) {
+Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<double>& A,
+                                                  double drop) {
   const Eigen::VectorXd d = A.diagonal();
   Eigen::VectorXd lumped = d;
   Eigen::SparseMatrix<double> F = A;
@@ -284,8 +291,19 @@ Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<doub
     return false;
   });
   for (int k = 0; k < F.outerSize(); ++k) F.coeffRef(k, k) = lumped[k];
+  F.makeCompressed();  // fill() reads compressed storage (a missing diagonal was inserted)
   return F;
 }
+
+namespace {
+
+/// The preconditioner's matrix in ParCSR form: A's filtered copy, or `iterated` itself at drop 0.
+HYPRE_ParCSRMatrix fill_smoothed(IjMatrix& ij, const Eigen::SparseMatrix<double>& A,
+                                 HYPRE_ParCSRMatrix iterated, double drop) {
+  return drop > 0 ? fill(ij, preconditioner_matrix(A, drop)) : iterated;
+}
+
+}  // namespace
 
 AmgPcgSolver::AmgPcgSolver() = default;
 AmgPcgSolver::~AmgPcgSolver() = default;
@@ -335,8 +353,7 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   IjVector ij_rhs, ij_solution;
   const HYPRE_ParCSRMatrix matrix = fill(ij_matrix, matrix_in);
   IjMatrix ij_filtered;
-  const HYPRE_ParCSRMatrix smoothed = settings.preconditioner_drop > 0
-      ? fill(ij_filtered, preconditioner_matrix(matrix_in, settings.preconditioner_drop)) : matrix;
+  const HYPRE_ParCSRMatrix smoothed = fill_smoothed(ij_filtered, matrix_in, matrix, settings.preconditioner_drop);
   const HYPRE_ParVector rhs = fill(ij_rhs, b_in, indices), solution = fill(ij_solution, x_in, indices);
   // Declared after the matrix and vectors: a hierarchy that is not kept goes before them.
   std::unique_ptr<Kept> fresh;

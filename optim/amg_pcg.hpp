@@ -64,7 +64,8 @@ struct AmgPcgReport {
 /// magnitude of each dropped entry added to both of its diagonals. That is A plus a sum of
 /// positive semidefinite pair terms |a| (e_i e_i^T + e_j e_j^T) - a (e_i e_j^T + e_j e_i^T), so
 /// it is SPD whenever A is, and x^T F x >= x^T A x. A is symmetric in full storage.
-Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<double>& A, double drop);
+Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<double>& A,
+                                                  double drop);
 
 /// Solves A x = b; x holds the start on entry (a warm start), the result on return. A is
 /// symmetric in full storage (column-major: by symmetry its columns are its rows). Not

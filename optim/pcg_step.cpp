@@ -27,11 +27,15 @@ namespace {
 
 /// The multiple c lambda of the earlier multipliers closest to the solution in S's norm,
 /// c = lambda^T b / lambda^T S lambda: never a worse start than 0 in that norm.
-void scale_warm_start(const Eigen::SparseMatrix<double>& S, const Eigen::VectorXd& b, Eigen::VectorXd& lambda) {
+void scale_warm_start(const Eigen::SparseMatrix<double>& S, const Eigen::VectorXd& b,
+                      Eigen::VectorXd& lambda) {
   if (lambda.size() == 0 || !lambda.any()) return;
   const double curvature = lambda.dot(S * lambda);
   const double c = curvature > 0 ? lambda.dot(b) / curvature : 0.0;
-  lambda *= std::isfinite(c) ? c : 0.0;
+  if (std::isfinite(c) && c != 0.0)
+    lambda *= c;
+  else
+    lambda.setZero();  // (a non-finite lambda stays NaN times 0)
 }
 
 }  // namespace

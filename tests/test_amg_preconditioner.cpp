@@ -87,18 +87,29 @@ TEST(PreconditionerMatrix, CgStillSolvesTheUnfilteredMatrix) {
   const Eigen::VectorXd exact = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>(A).solve(b);
   AmgPcgSettings settings;
   settings.absolute_tolerance = 1e-10 * std::sqrt(static_cast<double>(A.rows()));
-  ASSERT_GT(settings.preconditioner_drop, 0.0);  // the default filters
-  for (const double drop : {0.0, settings.preconditioner_drop, 0.1}) {
-    settings.preconditioner_drop = drop;
-    Eigen::VectorXd x = Eigen::VectorXd::Zero(A.rows());
-    const AmgPcgReport report = solve_amg_pcg(A, b, x, settings);
-    EXPECT_TRUE(report.converged) << drop;
-    EXPECT_LE((A * x - b).norm(), settings.absolute_tolerance) << drop;
-    EXPECT_LT((x - exact).lpNorm<Eigen::Infinity>(), 1e-8 * exact.lpNorm<Eigen::Infinity>()) << drop;
-    if (drop > 0) {
-      // The filtered matrix's own answer is another one: CG did not solve it.
+  ASSERT_GT(settings.preconditioner_drop, 0.0);  // the defaults filter and split the sweeps
+  ASSERT_TRUE(settings.split_sweeps);
+  const double default_drop = settings.preconditioner_drop;
+  for (const bool split : {true, false}) {
+    settings.split_sweeps = split;
+    double unfiltered_residual = -1;
+    for (const double drop : {0.0, default_drop, 0.1}) {
+      settings.preconditioner_drop = drop;
+      Eigen::VectorXd x = Eigen::VectorXd::Zero(A.rows());
+      const AmgPcgReport report = solve_amg_pcg(A, b, x, settings);
+      EXPECT_TRUE(report.converged) << drop << " " << split;
+      EXPECT_LE((A * x - b).norm(), settings.absolute_tolerance) << drop << " " << split;
+      EXPECT_LT((x - exact).lpNorm<Eigen::Infinity>(), 1e-8 * exact.lpNorm<Eigen::Infinity>())
+          << drop << " " << split;
+      if (drop == 0) {
+        unfiltered_residual = report.residual_norm;
+        continue;
+      }
+      // The filtered matrix's own answer is another one: CG did not solve it ...
       const Eigen::SparseMatrix<double> F = preconditioner_matrix(A, drop);
-      EXPECT_GT((F * x - b).norm(), 1e3 * settings.absolute_tolerance) << drop;
+      EXPECT_GT((F * x - b).norm(), 1e3 * settings.absolute_tolerance) << drop << " " << split;
+      // ... but the V-cycles ran on it: another preconditioner, other CG iterates.
+      EXPECT_NE(report.residual_norm, unfiltered_residual) << drop << " " << split;
     }
   }
 }

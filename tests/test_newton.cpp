@@ -250,7 +250,7 @@ void check_pcg_against_schur(double bulk_modulus, double dt) {
       // A right-hand side scaled, as a later Newton iteration's often is (1/50 of the first
       // on the scaling states), or reversed: the start is the earlier answer scaled to it, c
       // lambda with c = lambda^T b / lambda^T S lambda, already within the tolerance. (The
-      // earlier answer as it is would leave 98 % and 150 % of |b| to CG.)
+      // earlier answer as it is would leave 98 % and 104 % of each |b| to CG.)
       for (const double scale : {0.02, -0.5}) {
         LinearSolveTimings scaled;
         Eigen::VectorXd scaled_lambda;

@@ -35,11 +35,11 @@ HessianMode hessian_mode(IpHessianModel model) {
 
 /// Fluid particles from which `linear = "auto"` takes the iterative path: the measured crossover
 /// of schur and pcg on the dam-break scaling states, one thread (docs/performance.md, "Iterative
-/// path"). A 3D factor fills faster, but 3D's pcg path takes more Newton iterations and about
-/// four times the CG iterations per solve, while the Schur path's later iterations in a step
-/// solve on the step's last factorization: in 3D schur was ahead at every size measured, up to
-/// 94 608 particles (5.1 GiB). Past 10^5 the factor's memory decides.
-long pcg_crossover_particles(int dimension) { return dimension == 2 ? 30000 : 100000; }
+/// path"). In 3D the pcg path takes more Newton iterations (13 against 9-10) and many more CG
+/// iterations per solve than in 2D, and the Schur path's later iterations in a step solve on the
+/// step's last factorization; since the filtered, split V-cycle the two are level at 27 648 3D
+/// particles and pcg takes 0.80 of schur's time at 39 366 and 0.62 at 59 582.
+long pcg_crossover_particles(int /*dimension*/) { return 30000; }
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
 std::string linear_name(const Scene& scene, long particles) {
