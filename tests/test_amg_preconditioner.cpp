@@ -10,6 +10,7 @@
 #include <Eigen/SparseCholesky>
 #include <cmath>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include "optim/amg_pcg.hpp"
@@ -112,6 +113,24 @@ TEST(PreconditionerMatrix, CgStillSolvesTheUnfilteredMatrix) {
       EXPECT_NE(report.residual_norm, unfiltered_residual) << drop << " " << split;
     }
   }
+}
+
+// hypre's smoothers divide by each row's first entry, which the direct ParCSR copy makes the
+// diagonal: a row without one is refused before any V-cycle, not smoothed by another entry.
+TEST(PreconditionerMatrix, ARowWithoutADiagonalIsRefused) {
+  Eigen::SparseMatrix<double> A = spread_matrix(6, 5);
+  A.coeffRef(7, 7) = 0;
+  A.prune([](Eigen::Index i, Eigen::Index j, double) { return !(i == 7 && j == 7); });
+  A.makeCompressed();
+  AmgPcgSettings settings;
+  settings.absolute_tolerance = 1e-8;
+  settings.preconditioner_drop = 0;  // (the filtered copy would put a diagonal back)
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(A.rows());
+  EXPECT_THROW(solve_amg_pcg(A, Eigen::VectorXd::Ones(A.rows()), x, settings), std::logic_error);
+  // The same matrix with its diagonal solves.
+  Eigen::SparseMatrix<double> B = spread_matrix(6, 5);
+  x.setZero();
+  EXPECT_TRUE(solve_amg_pcg(B, Eigen::VectorXd::Ones(B.rows()), x, settings).converged);
 }
 
 }  // namespace
