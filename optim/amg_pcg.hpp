@@ -3,8 +3,9 @@
 // per CG iteration) for a sparse SPD matrix: the solver of the iterative Newton step
 // (optim/pcg_step.hpp). hypre's objects live only inside one call (RAII in amg_pcg.cpp).
 //
-// One MPI rank owns every row today; a distributed run would hand each rank its block of rows
-// (the IJ interface already takes row ranges).
+// One MPI rank owns every row today, and the matrices are written straight into hypre's
+// diagonal block; a distributed run would hand each rank its block of rows through the IJ
+// interface (row ranges, off-diagonal blocks), which the one-rank copy skips.
 
 #include <Eigen/Sparse>
 #include <memory>
