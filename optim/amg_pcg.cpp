@@ -306,9 +306,9 @@ Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<doub
 namespace {
 
 /// The preconditioner's matrix in ParCSR form: A's filtered copy, or `iterated` itself at drop 0.
-HYPRE_ParCSRMatrix fill_smoothed(ParCsr& ij, const Eigen::SparseMatrix<double>& A,
+HYPRE_ParCSRMatrix fill_smoothed(ParCsr& owned, const Eigen::SparseMatrix<double>& A,
                                  HYPRE_ParCSRMatrix iterated, double drop) {
-  return drop > 0 ? fill(ij, preconditioner_matrix(A, drop)) : iterated;
+  return drop > 0 ? fill(owned, preconditioner_matrix(A, drop)) : iterated;
 }
 
 }  // namespace
@@ -357,11 +357,12 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   Eigen::VectorXd& x_in = embedded ? embedded_x : x;
   std::vector<HYPRE_BigInt> indices(b_in.size());
   std::iota(indices.begin(), indices.end(), 0);
-  ParCsr ij_matrix;
+  ParCsr owned_matrix;
   IjVector ij_rhs, ij_solution;
-  const HYPRE_ParCSRMatrix matrix = fill(ij_matrix, matrix_in);
-  ParCsr ij_filtered;
-  const HYPRE_ParCSRMatrix smoothed = fill_smoothed(ij_filtered, matrix_in, matrix, settings.preconditioner_drop);
+  const HYPRE_ParCSRMatrix matrix = fill(owned_matrix, matrix_in);
+  ParCsr owned_filtered;
+  const HYPRE_ParCSRMatrix smoothed = fill_smoothed(owned_filtered, matrix_in, matrix,
+                                                     settings.preconditioner_drop);
   const HYPRE_ParVector rhs = fill(ij_rhs, b_in, indices), solution = fill(ij_solution, x_in, indices);
   // Declared after the matrix and vectors: a hierarchy that is not kept goes before them.
   std::unique_ptr<Kept> fresh;
