@@ -3,8 +3,9 @@
 //   H = blockdiag(B_1 .. B_N) + R^T diag(w) R + extra,
 // B_i one block_size x block_size block per node (for the IP potential: mass and barriers
 // of one particle), R the sparse rows of constraint gradients with weights w >= 0 (the bulk
-// energy's dJ_i/dx), and `extra` an optional symmetric sparse part given as triplets of both
-// triangles (projected pair blocks). energy/ writes it, optim/ solves with it: one type, no
+// energy's dJ_i/dx; optionally with the slopes of those terms' gradient along them), and
+// `extra` an optional symmetric sparse part given as triplets of both triangles (projected
+// pair blocks). energy/ writes it, optim/ solves with it: one type, no
 // conversion between the two. Depends on Eigen only, so both modules may include it.
 
 #include <Eigen/Core>
@@ -22,6 +23,10 @@ struct StructuredHessian {
   /// the row, or -1 - b for boundary sample b).
   std::vector<int> row_owner;
   std::vector<Eigen::Triplet<double>> extra;          // n by n, symmetric, both triangles
+  /// m, or empty: the row slopes sigma of the terms that wrote the rows, their gradient being
+  /// R^T sigma (the IP potential: h^2 V kappa (J - 1) of the bulk energy; 0 where a term gives
+  /// none). A start for solvers of rhs = -g: lambda = -sigma cancels that part (optim/pcg_step.hpp).
+  Eigen::VectorXd row_slopes;
 
   /// Empties every part for `nodes` blocks of size `size` (n = size * nodes unknowns).
   void reset(int size, int nodes) {
@@ -29,6 +34,7 @@ struct StructuredHessian {
     blocks.setZero(size, size * nodes);
     rows.resize(0, size * nodes);
     weights.resize(0);
+    row_slopes.resize(0);
     row_owner.clear();
     extra.clear();
   }

@@ -36,15 +36,18 @@ class ThreadTriplets {
   std::vector<std::vector<Eigen::Triplet<double>>> local_;
 };
 
-/// Appends rows R (with weights w and owner tags) below the rows already in `hessian`.
+/// Appends rows R (with weights w, owner tags and row slopes; slopes of another size: none, 0)
+/// below the rows already in `hessian`.
 inline void append_rows(StructuredHessian& hessian, Eigen::SparseMatrix<double, Eigen::RowMajor>&& R,
-                        Eigen::VectorXd&& w, std::vector<int>&& owners) {
+                        Eigen::VectorXd&& w, std::vector<int>&& owners, Eigen::VectorXd slopes = {}) {
+  if (slopes.size() != w.size()) slopes.setZero(w.size());
   using RowMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
   // Eigen 3.4's SparseMatrix has no move assignment (= std::move copies every entry): swap.
   if (hessian.rows.rows() == 0) {
     hessian.rows.swap(R);
     hessian.weights = std::move(w);
     hessian.row_owner = std::move(owners);
+    hessian.row_slopes = std::move(slopes);
     return;
   }
   const int before = static_cast<int>(hessian.rows.rows());
@@ -62,6 +65,9 @@ inline void append_rows(StructuredHessian& hessian, Eigen::SparseMatrix<double, 
   Eigen::VectorXd all(hessian.weights.size() + w.size());
   all << hessian.weights, w;
   hessian.weights = std::move(all);
+  Eigen::VectorXd all_slopes(hessian.row_slopes.size() + slopes.size());
+  all_slopes << hessian.row_slopes, slopes;
+  hessian.row_slopes = std::move(all_slopes);
   hessian.row_owner.insert(hessian.row_owner.end(), owners.begin(), owners.end());
 }
 

@@ -340,10 +340,20 @@ void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
   }
   std::vector<int> owners = particles;
   for (int b : samples) owners.push_back(-1 - b);
+  // The row slopes h^2 V kappa (J - 1): this term's gradient is R^T of them (add_gradient_from_rows).
+  const double rho0 = state.world().rest_density;
+  const bool sample_energy = samples_carry_energy(state);
+  Eigen::VectorXd slopes = Eigen::VectorXd::Zero(w.size());
+  for (int r = 0; r < fluid_rows; ++r) slopes[r] = weight * scale * strain(state.density[particles[r]], rho0);
+  for (int r = fluid_rows; r < w.size() && sample_energy; ++r) {
+    const int b = samples[r - fluid_rows];
+    const double rho = state.sample_density[b];
+    if (rho > 0) slopes[r] = weight * state.boundary().volume[b] * settings_.bulk_modulus * strain(rho, rho0);
+  }
   append_rows(hessian,
               patterned ? volume_ratio_rows(state, particles, pattern_.fluid, samples, pattern_.sample_fluid)
                         : volume_ratio_rows(state, particles, samples),
-              std::move(w), std::move(owners));
+              std::move(w), std::move(owners), std::move(slopes));
 }
 
 namespace {

@@ -14,6 +14,14 @@ PcgStep::PcgStep(double row_tolerance, int max_iterations, bool reuse_preconditi
     throw std::invalid_argument("the PCG step needs a row tolerance > 0");
 }
 
+Eigen::VectorXd PcgStep::slope_start(const StructuredHessian& h) const {
+  const int m = system_.size();
+  Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
+  if (h.row_slopes.size() != h.weights.size()) return lambda;
+  for (int k = 0; k < m; ++k) lambda[k] = -h.row_slopes[system_.active[k]];
+  return lambda;
+}
+
 Eigen::VectorXd PcgStep::warm_start(long rows) const {
   const int m = system_.size();
   Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
@@ -25,23 +33,44 @@ Eigen::VectorXd PcgStep::warm_start(long rows) const {
 
 namespace {
 
-/// The multiple c lambda of the earlier multipliers closest to the solution in S's norm,
-/// c = lambda^T b / lambda^T S lambda: never a worse start than 0 in that norm.
-void scale_warm_start(const Eigen::SparseMatrix<double>& S, const Eigen::VectorXd& b,
-                      Eigen::VectorXd& lambda) {
-  if (lambda.size() == 0 || !lambda.any()) return;
-  const double curvature = lambda.dot(S * lambda);
-  const double c = curvature > 0 ? lambda.dot(b) / curvature : 0.0;
-  if (std::isfinite(c) && c != 0.0)
-    lambda *= c;
-  else
-    lambda.setZero();  // (a non-finite lambda stays NaN times 0)
+/// The start in the span of `basis` closest to the solution in S's norm (the minimum of
+/// 1/2 lambda^T S lambda - b^T lambda over the span), so never a worse start than 0 in that norm.
+/// The basis is made S-orthogonal first (Gram-Schmidt in S's inner product), one vector after
+/// the other, so that nearly parallel vectors (the multipliers of two solves that differ by a
+/// small correction) lose no accuracy; a vector with nothing left of it after that is skipped.
+Eigen::VectorXd galerkin_start(const Eigen::SparseMatrix<double>& S, const Eigen::VectorXd& b,
+                               const std::vector<const Eigen::VectorXd*>& basis) {
+  Eigen::VectorXd lambda = Eigen::VectorXd::Zero(b.size());
+  Eigen::VectorXd residual = b;
+  std::vector<Eigen::VectorXd> done, done_S;  // the S-orthogonal directions and S times them
+  std::vector<double> done_norm;
+  for (const Eigen::VectorXd* v : basis) {
+    if (v->size() != b.size() || !v->any()) continue;
+    Eigen::VectorXd u = *v, Su = S * u;
+    const double original = u.dot(Su);
+    for (size_t i = 0; i < done.size(); ++i) {
+      const double beta = done_S[i].dot(u) / done_norm[i];
+      u -= beta * done[i];
+      Su -= beta * done_S[i];
+    }
+    const double norm = u.dot(Su);
+    if (!(norm > 1e-14 * original) || !std::isfinite(norm)) continue;
+    const double c = u.dot(residual) / norm;
+    if (!std::isfinite(c)) continue;
+    lambda += c * u;
+    residual -= c * Su;
+    done.push_back(std::move(u));
+    done_S.push_back(std::move(Su));
+    done_norm.push_back(norm);
+  }
+  return lambda;
 }
 
 }  // namespace
 
-Eigen::VectorXd PcgStep::reduced_solve(const Eigen::VectorXd& rhs, long rows,
+Eigen::VectorXd PcgStep::reduced_solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
                                        LinearSolveTimings& timings) {
+  const long rows = h.weights.size();
   const int m = system_.size();
   AmgPcgSettings settings;
   settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(m));
@@ -51,8 +80,8 @@ Eigen::VectorXd PcgStep::reduced_solve(const Eigen::VectorXd& rhs, long rows,
   const Eigen::SparseMatrix<double> whole = whole_schur_matrix(system_);  // hypre reads whole rows
   timings.factorization_s += seconds_since(expanding);
   const Eigen::VectorXd b = schur_rhs(system_, rhs);
-  Eigen::VectorXd lambda = warm_start(rows);
-  scale_warm_start(whole, b, lambda);
+  const Eigen::VectorXd slopes = slope_start(h), previous = warm_start(rows);
+  Eigen::VectorXd lambda = galerkin_start(whole, b, {&slopes, &previous});
   const AmgPcgReport report = amg_.solve(whole, tags_, b, lambda, settings);
   timings.factorization_s += report.setup_s;
   ++(report.reused_hierarchy ? timings.amg_reused_solves : timings.amg_setups);
@@ -72,7 +101,7 @@ Eigen::VectorXd PcgStep::solve(const StructuredHessian& h, const Eigen::VectorXd
   schur_row_names(h, system_, tags_);
   timings.factorization_s += seconds_since(forming);
   const long rows = h.weights.size();
-  const Eigen::VectorXd lambda = system_.size() > 0 ? reduced_solve(rhs, rows, timings) : Eigen::VectorXd();
+  const Eigen::VectorXd lambda = system_.size() > 0 ? reduced_solve(h, rhs, timings) : Eigen::VectorXd();
 
   const auto start = StopwatchClock::now();
   Eigen::VectorXd p = schur_back_substitute(system_, rhs, lambda);

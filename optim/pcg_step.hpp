@@ -6,7 +6,9 @@
 // Inexact Newton: CG stops at |r|_2 <= row_tolerance sqrt(m), an RMS residual per active row.
 // A row of R is dJ_i/dx, so the residual is an error in the predicted volume ratio of the
 // step: the IP solver ties row_tolerance to the density tolerance (docs/scenes.md).
-// Warm start: lambda starts from the previous solve's multipliers on the rows active in both.
+// Start: the point closest to the solution in S's norm in the span of -sigma (the row slopes of
+// the Hessian: the part R^T sigma of the gradient that its rows carry, which the multipliers
+// cancel) and the previous solve's multipliers on the rows active in both.
 // The AMG hierarchy is kept from solve to solve, across Newton iterations and time steps, while
 // S's rows are those it was set up for, named by their owners (optim/amg_pcg.hpp:
 // AmgPcgSolver; `reuse_preconditioner`).
@@ -31,11 +33,14 @@ class PcgStep : public NewtonStepSolver {
   void forget_ordering() override { amg_.forget(); }
 
  private:
-  /// The previous multipliers on the active rows (0 where none, or if the rows changed), before
-  /// they are scaled to the new right-hand side.
+  /// -sigma on the active rows, sigma the row slopes of the Hessian (0 where it has none): the
+  /// multipliers that cancel the pressure already in rhs = -g (docs/performance.md).
+  Eigen::VectorXd slope_start(const StructuredHessian& h) const;
+  /// The previous multipliers on the active rows (0 where none, or if the rows changed).
   Eigen::VectorXd warm_start(long rows) const;
   /// lambda of S lambda = R_a B^{-1} rhs for the formed system (at least one active row).
-  Eigen::VectorXd reduced_solve(const Eigen::VectorXd& rhs, long rows, LinearSolveTimings& timings);
+  Eigen::VectorXd reduced_solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
+                                LinearSolveTimings& timings);
 
   double row_tolerance_;
   int max_iterations_;

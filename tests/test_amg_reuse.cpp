@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/SparseCholesky>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <numeric>
@@ -21,6 +22,7 @@
 
 #include "app/run.hpp"
 #include "optim/amg_pcg.hpp"
+#include "scenes/scene.hpp"
 #include "tests/test_support.hpp"
 
 namespace ipsph {
@@ -239,7 +241,7 @@ TEST(AmgReuse, OtherRowsAndSlowSolvesSetUpAfresh) {
 
 /// The dam break at a third of the shipped spacing (7 200 particles), on the pcg path, 6 steps
 /// of 1 ms (CFL about 1 at the start's speeds: steps of two Newton iterations).
-RunOutcome pcg_dam_break(const std::filesystem::path& out, bool reuse) {
+RunOutcome pcg_dam_break(const std::filesystem::path& out, bool reuse, const char* linear = "pcg") {
   RunOptions options;
   options.scene_path = "scenes/dam_break_2d.json";
   options.solver = "ip";
@@ -250,7 +252,7 @@ RunOutcome pcg_dam_break(const std::filesystem::path& out, bool reuse) {
   options.quiet = true;
   options.write_frames = false;
   options.overrides = {"particle_spacing=0.0009525", "fluid.bulk_modulus=2.2e9",
-                       "output_interval=0.006", "solvers.ip.linear=pcg",
+                       "output_interval=0.006", std::string("solvers.ip.linear=") + linear,
                        std::string("solvers.ip.reuse_preconditioner=") + (reuse ? "true" : "false")};
   return run_scene(options);
 }
@@ -259,6 +261,7 @@ TEST(AmgReuse, ThePcgPathKeepsItsHierarchyAcrossIterationsAndSteps) {
   testing_support::TempFolder folder;
   const RunOutcome kept = pcg_dam_break(folder.path() / "kept", true);
   const RunOutcome fresh = pcg_dam_break(folder.path() / "fresh", false);
+  const RunOutcome exact = pcg_dam_break(folder.path() / "exact", false, "schur");
   ASSERT_EQ(kept.exit_code, exit_ok);
   ASSERT_EQ(fresh.exit_code, exit_ok);
   const nlohmann::json& a = kept.summary, &b = fresh.summary;
@@ -276,11 +279,19 @@ TEST(AmgReuse, ThePcgPathKeepsItsHierarchyAcrossIterationsAndSteps) {
   EXPECT_EQ(b.at("timing").at("amg_reused_solves"), 0);
   EXPECT_EQ(b.at("timing").at("amg_setups"), b.at("newton_iterations_total"));
   EXPECT_EQ(a.at("timing").at("cg_unconverged_solves"), 0);
-  // The same steps to CG's tolerance: Newton's count and the compression.
+  // The same steps to CG's tolerance: Newton's count, and the compression of the direct path's
+  // steps. CG stops at |r|_2 <= t sqrt(m) (t = pcg_tolerance x density_tolerance, m >= the
+  // particles), and a step's error in the volume ratios R dp is about r, so no particle's
+  // compression moves by more than t sqrt(N) from the exact step's (the start leaves little
+  // to CG, which then stops just inside the tolerance: the largest compression differs from the
+  // direct path's by 6e-5 here, against 8.5e-5).
   EXPECT_NEAR(static_cast<double>(its), b.at("newton_iterations_total").get<double>(), 0.1 * its + 1);
+  const double t = IpSettings{}.pcg_tolerance * a.at("ip").at("density_tolerance").get<double>();
+  const double moved = t * std::sqrt(a.at("particles").get<double>());
+  const double direct = exact.summary.at("max_density_error").get<double>();
   EXPECT_LE(a.at("max_density_error").get<double>(), 1e-3);
-  EXPECT_NEAR(a.at("max_density_error").get<double>(), b.at("max_density_error").get<double>(),
-              0.2 * b.at("max_density_error").get<double>());
+  EXPECT_NEAR(a.at("max_density_error").get<double>(), direct, moved);
+  EXPECT_NEAR(b.at("max_density_error").get<double>(), direct, moved);
 }
 
 }  // namespace

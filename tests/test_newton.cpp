@@ -104,7 +104,8 @@ TYPED_TEST_SUITE(Newton, Dimensions, DimensionName);
 template <int Dim>
 void compressed_tank_system(double bulk_modulus, double dt, HessianMode mode, StructuredHessian& h,
                             Eigen::VectorXd& rhs, double* particle_mass = nullptr,
-                            const std::vector<int>& counts = {}, int cells = 8) {
+                            const std::vector<int>& counts = {}, int cells = 8,
+                            Eigen::VectorXd* weighted_bulk_gradient = nullptr) {
   const double s = 0.01;
   World<Dim> world = make_tank_world<Dim>(s, cells, bulk_modulus);
   world.gravity = Vec<Dim>::Zero();
@@ -127,6 +128,11 @@ void compressed_tank_system(double bulk_modulus, double dt, HessianMode mode, St
   potential.gradient(x, g);
   rhs = -g;
   if (particle_mass) *particle_mass = world.fluid.mass;
+  if (weighted_bulk_gradient) {  // h^2 grad Psi_bulk, as the potential weights it
+    weighted_bulk_gradient->setZero(g.size());
+    potential.bulk().add_gradient(potential.state_at(x), *weighted_bulk_gradient);
+    *weighted_bulk_gradient *= dt * dt;
+  }
 }
 
 template <int Dim>
@@ -270,6 +276,48 @@ TYPED_TEST(Newton, PcgStepMatchesTheCholmodStep) {
 }
 TYPED_TEST(Newton, PcgStepMatchesTheCholmodStepAtRealStiffness) {
   check_pcg_against_schur<TypeParam::value>(2.2e9, 0.005);
+}
+
+// The bulk rows carry their part of the gradient (row_slopes sigma: R^T sigma = h^2 grad
+// Psi_bulk), and the pcg step starts from lambda = -sigma, the multipliers that cancel the
+// pressure already in rhs = -g. What that start leaves to CG, b + S sigma = W^-1 sigma -
+// R B^-1 g_other, is the mismatch of the compression at x and the volume change the other
+// terms would make: at real stiffness a small part of b = R B^-1 rhs, whose pressure part
+// R B^-1 R^T sigma the multipliers cancel. From it CG takes fewer iterations to the same stop,
+// and the same step.
+TYPED_TEST(Newton, RowSlopesCarryTheBulkGradientAndStartCgNearTheAnswer) {
+  constexpr int Dim = TypeParam::value;
+  StructuredHessian h;
+  Eigen::VectorXd rhs, bulk_gradient;
+  compressed_tank_system<Dim>(2.2e9, 0.005, HessianMode::gauss_newton, h, rhs, nullptr, {}, 8, &bulk_gradient);
+  ASSERT_EQ(h.row_slopes.size(), h.weights.size());
+  ASSERT_GT(bulk_gradient.norm(), 0.0);
+  EXPECT_LT((h.rows.transpose() * h.row_slopes - bulk_gradient).norm(), 1e-10 * bulk_gradient.norm());
+
+  SchurSystem system;
+  form_schur_system(h, system);
+  const int m = system.size();
+  ASSERT_GT(m, 5);
+  const Eigen::VectorXd b = schur_rhs(system, rhs);
+  Eigen::VectorXd sigma(m);
+  for (int k = 0; k < m; ++k) sigma[k] = h.row_slopes[system.active[k]];
+  const double left = (b + whole_schur_matrix(system) * sigma).norm();
+  if (verbose()) std::printf("  rows %d: |b| %.3e, |b + S sigma| %.3e\n", m, b.norm(), left);
+  EXPECT_LT(left, 1e-4 * b.norm());
+
+  SchurCholeskyStep schur;
+  LinearSolveTimings schur_timings;
+  const Eigen::VectorXd p_schur = schur.solve(h, rhs, nullptr, schur_timings);
+  StructuredHessian without = h;
+  without.row_slopes.resize(0);  // a Hessian without slopes: CG starts from 0
+  LinearSolveTimings from_slopes, from_zero;
+  const Eigen::VectorXd p = PcgStep(1e-8).solve(h, rhs, nullptr, from_slopes);
+  const Eigen::VectorXd p_zero = PcgStep(1e-8).solve(without, rhs, nullptr, from_zero);
+  if (verbose()) std::printf("  CG its from -sigma %ld, from 0 %ld\n", from_slopes.cg_iterations, from_zero.cg_iterations);
+  EXPECT_EQ(from_slopes.cg_unconverged + from_zero.cg_unconverged, 0);
+  EXPECT_LT(from_slopes.cg_iterations, from_zero.cg_iterations);
+  for (const Eigen::VectorXd* step : {&p, &p_zero})
+    EXPECT_LT((*step - p_schur).lpNorm<Eigen::Infinity>(), 1e-5 * p_schur.lpNorm<Eigen::Infinity>());
 }
 
 // BoomerAMG's aggressive coarsening (the default, optim/amg_pcg.hpp) makes a cheaper hierarchy,
