@@ -290,16 +290,46 @@ AmgPcgSolver::Fit AmgPcgSolver::fit_of(const std::vector<int>& rows, const AmgPc
 
 Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<double>& A,
                                                   double drop) {
+  if (!A.isCompressed()) throw std::logic_error("AMG-PCG: the matrix must be compressed");
+  const int n = static_cast<int>(A.cols());
   const Eigen::VectorXd d = A.diagonal();
-  Eigen::VectorXd lumped = d;
-  Eigen::SparseMatrix<double> F = A;
-  F.prune([&](Eigen::Index i, Eigen::Index j, double v) {
-    if (i == j || std::abs(v) >= drop * std::sqrt(d[i] * d[j])) return true;
-    lumped[i] += std::abs(v);
-    return false;
-  });
-  for (int k = 0; k < F.outerSize(); ++k) F.coeffRef(k, k) = lumped[k];
-  F.makeCompressed();  // fill() reads compressed storage (a missing diagonal was inserted)
+  const Eigen::VectorXd root = d.cwiseSqrt();
+  // One pass, column by column, in compressed storage: by symmetry the entries dropped from
+  // column k are those of row k, so k's lumped diagonal is complete when its column is. Each
+  // entry is written and kept or overwritten without a branch (about 40 % of S's are dropped,
+  // in no pattern a branch predictor learns).
+  Eigen::SparseMatrix<double> F(A.rows(), n);
+  F.resizeNonZeros(A.nonZeros() + n);  // room for every entry and a missing diagonal in each column
+  int* start = F.outerIndexPtr();
+  int* row = F.innerIndexPtr();
+  double* value = F.valuePtr();
+  int kept = 0;
+  for (int k = 0; k < n; ++k) {
+    start[k] = kept;
+    double lumped = d[k];  // plus what is dropped, in the order of the rows
+    int diagonal = -1;
+    for (int p = A.outerIndexPtr()[k]; p < A.outerIndexPtr()[k + 1]; ++p) {
+      const int i = A.innerIndexPtr()[p];
+      const double v = A.valuePtr()[p];
+      if (i == k) diagonal = kept;
+      const bool weak = i != k && std::abs(v) < drop * (root[i] * root[k]);
+      row[kept] = i;
+      value[kept] = v;
+      kept += !weak;
+      lumped += weak ? std::abs(v) : 0.0;
+    }
+    if (diagonal < 0) {  // a column without a diagonal gets one, in row order
+      diagonal = kept;
+      while (diagonal > start[k] && row[diagonal - 1] > k) --diagonal;
+      std::copy_backward(row + diagonal, row + kept, row + kept + 1);
+      std::copy_backward(value + diagonal, value + kept, value + kept + 1);
+      row[diagonal] = k;
+      ++kept;
+    }
+    value[diagonal] = lumped;
+  }
+  start[n] = kept;
+  F.data().resize(kept);  // (shrinks: no copy)
   return F;
 }
 

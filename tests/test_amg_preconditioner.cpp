@@ -80,6 +80,34 @@ TEST(PreconditionerMatrix, DropsWeakEntriesOntoTheDiagonalAndStaysAboveA) {
   EXPECT_GT(difference.eigenvalues().minCoeff(), -1e-12 * a.diagonal().maxCoeff());
   // Nothing to drop at 0.
   EXPECT_EQ((Eigen::MatrixXd(preconditioner_matrix(A, 0.0)) - a).norm(), 0.0);
+  // Compressed, each column's rows ascending (fill() copies the arrays as they are).
+  ASSERT_TRUE(F.isCompressed());
+  for (int k = 0; k < F.outerSize(); ++k)
+    for (int p = F.outerIndexPtr()[k] + 1; p < F.outerIndexPtr()[k + 1]; ++p)
+      EXPECT_LT(F.innerIndexPtr()[p - 1], F.innerIndexPtr()[p]) << k;
+}
+
+// A column without a stored diagonal gets one, in its place among the rows: its threshold
+// drop sqrt(a_ii a_jj) is then 0, so nothing is dropped from it and the new diagonal is 0 (fill()
+// takes the matrix; an SPD one has every diagonal). The other columns drop as ever.
+TEST(PreconditionerMatrix, AColumnWithoutADiagonalGetsOneInItsPlace) {
+  const int n = 5;
+  std::vector<Eigen::Triplet<double>> entries = {{0, 0, 4.0},  {4, 4, 4.0},  {1, 1, 1.0},   {3, 3, 1.0},
+                                                 {2, 0, 1e-4}, {0, 2, 1e-4}, {2, 4, -2e-4}, {4, 2, -2e-4},
+                                                 {1, 3, 1e-3}, {3, 1, 1e-3}};
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(entries.begin(), entries.end());  // no (2, 2)
+  A.makeCompressed();
+  const Eigen::SparseMatrix<double> F = preconditioner_matrix(A, 0.01);
+  EXPECT_EQ(F.nonZeros(), A.nonZeros() + 1 - 2);  // (2, 2) in, (1, 3) and (3, 1) out
+  EXPECT_EQ(F.coeff(2, 2), 0.0);
+  EXPECT_EQ(F.coeff(0, 2), 1e-4);
+  EXPECT_EQ(F.coeff(4, 2), -2e-4);
+  EXPECT_EQ(F.coeff(1, 1), 1.0 + 1e-3);
+  EXPECT_EQ(F.coeff(1, 3), 0.0);
+  for (int k = 0; k < n; ++k)
+    for (int p = F.outerIndexPtr()[k] + 1; p < F.outerIndexPtr()[k + 1]; ++p)
+      EXPECT_LT(F.innerIndexPtr()[p - 1], F.innerIndexPtr()[p]) << k;
 }
 
 TEST(PreconditionerMatrix, CgStillSolvesTheUnfilteredMatrix) {
