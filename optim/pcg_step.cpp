@@ -36,8 +36,9 @@ namespace {
 /// The start in the span of `basis` closest to the solution in S's norm (the minimum of
 /// 1/2 lambda^T S lambda - b^T lambda over the span), so never a worse start than 0 in that norm.
 /// The basis is made S-orthogonal first (Gram-Schmidt in S's inner product), one vector after
-/// the other, so that nearly parallel vectors (the multipliers of two solves that differ by a
-/// small correction) lose no accuracy; a vector with nothing left of it after that is skipped.
+/// the other, so that nearly parallel vectors (-sigma and the multipliers of the previous solve
+/// differ by a small correction) keep the accuracy that solving the 2 x 2 Gram system would
+/// lose; a vector with nothing left of it after that is skipped.
 Eigen::VectorXd galerkin_start(const Eigen::SparseMatrix<double>& S, const Eigen::VectorXd& b,
                                const std::vector<const Eigen::VectorXd*>& basis) {
   Eigen::VectorXd lambda = Eigen::VectorXd::Zero(b.size());
