@@ -131,5 +131,37 @@ TEST(RunLinearSolve, PcgFollowsTheCholmodRunOnTheWaterDamBreak) {
   EXPECT_LT(position_rms(a.back(), b.back()), 0.01 * spacing);
 }
 
+// `linear = "auto"` takes pcg from the measured crossover, which differs by dimension
+// (solvers/ip/ip_solver.cpp): 12 000 fluid particles in 2D, 30 000 in 3D. One short step from
+// rest on each side of the 2D threshold, and a 3D scene above the 2D one.
+TEST(RunLinearSolve, AutoTakesPcgFromEachDimensionsCrossover) {
+  testing_support::TempFolder folder;
+  auto run = [&](const std::string& scene, double spacing) {
+    RunOptions options;
+    options.scene_path = scene;
+    options.solver = "ip";
+    options.out_dir = (folder.path() / std::to_string(spacing)).string();
+    options.dt = 0.0002;
+    options.end_time = 0.0002;
+    options.threads = 1;
+    options.quiet = true;
+    options.write_frames = false;
+    options.overrides = {"particle_spacing=" + std::to_string(spacing), "output_interval=0.0002"};
+    const RunOutcome outcome = run_scene(options);
+    EXPECT_EQ(outcome.exit_code, exit_ok) << outcome.summary["message"];
+    return outcome.summary;
+  };
+  const nlohmann::json below = run("scenes/dam_break_2d.json", 7.5e-4);
+  const nlohmann::json above = run("scenes/dam_break_2d.json", 7.2e-4);
+  const nlohmann::json three = run("scenes/dam_break_3d.json", 3.0e-3);
+  ASSERT_LT(below["particles"].get<long>(), 12000);
+  ASSERT_GE(above["particles"].get<long>(), 12000);
+  ASSERT_GE(three["particles"].get<long>(), 12000);
+  ASSERT_LT(three["particles"].get<long>(), 30000);
+  EXPECT_EQ(below["ip"]["linear"], "schur");
+  EXPECT_EQ(above["ip"]["linear"], "pcg");
+  EXPECT_EQ(three["ip"]["linear"], "schur");
+}
+
 }  // namespace
 }  // namespace ipsph

@@ -33,19 +33,22 @@ HessianMode hessian_mode(IpHessianModel model) {
   throw std::invalid_argument("unknown hessian model");
 }
 
-/// Fluid particles from which `linear = "auto"` takes the iterative path, in 2D and 3D alike: the
-/// measured crossover of schur and pcg on the dam-break scaling states, one thread
-/// (docs/performance.md, "Iterative path"). In 3D the pcg path takes more Newton iterations (13 against 9-10) and many more CG
-/// iterations per solve than in 2D, and the Schur path's later iterations in a step solve on the
-/// step's last factorization; since the filtered, split V-cycle the two are level at 27 648 3D
-/// particles and pcg takes 0.80 of schur's time at 39 366 and 0.62 at 59 582.
-constexpr long pcg_crossover_particles = 30000;
+/// Fluid particles from which `linear = "auto"` takes the iterative path: the measured crossover
+/// of schur and pcg on the dam-break scaling states, one thread (docs/performance.md, "Iterative
+/// path"). In 2D, since CG starts at the pressure, pcg is level with schur over 10-step runs at
+/// 9 870 and 11 858 particles, and takes 0.67-0.89 of its time at 14 878 and 0.6 at 20 000. In 3D the pcg path takes more Newton
+/// iterations (14 against 11 over 3 steps) and 60-70 CG iterations per solve, and the Schur
+/// path's later iterations in a step solve on the step's last factorization: the two are level
+/// at 27 648 3D particles and pcg takes 0.80 of schur's time at 39 366 and 0.62 at 59 582.
+constexpr long pcg_crossover_particles_2d = 12000;
+constexpr long pcg_crossover_particles_3d = 30000;
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
 std::string linear_name(const Scene& scene, long particles) {
   if (scene.ip.hessian == IpHessianModel::projected) return to_string(IpLinearSolve::full);
   if (scene.ip.linear != IpLinearSolve::automatic) return to_string(scene.ip.linear);
-  return to_string(particles >= pcg_crossover_particles ? IpLinearSolve::pcg : IpLinearSolve::schur);
+  const long crossover = scene.dimension == 2 ? pcg_crossover_particles_2d : pcg_crossover_particles_3d;
+  return to_string(particles >= crossover ? IpLinearSolve::pcg : IpLinearSolve::schur);
 }
 
 /// The potential's settings; `linearized` selects the linearized bulk term, `linear` names the
