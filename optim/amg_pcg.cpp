@@ -318,7 +318,7 @@ Eigen::SparseMatrix<double> preconditioner_matrix(const Eigen::SparseMatrix<doub
       kept += !weak;
       lumped += weak ? std::abs(v) : 0.0;
     }
-    if (diagonal < 0) {  // a column without a diagonal gets one, in row order
+    if (diagonal < 0) {  // a column without a diagonal gets one, in row order (A's are ascending)
       diagonal = kept;
       while (diagonal > start[k] && row[diagonal - 1] > k) --diagonal;
       std::copy_backward(row + diagonal, row + kept, row + kept + 1);

@@ -18,7 +18,10 @@ Eigen::VectorXd PcgStep::slope_start(const StructuredHessian& h) const {
   const int m = system_.size();
   Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
   if (h.row_slopes.size() != h.weights.size()) return lambda;
-  for (int k = 0; k < m; ++k) lambda[k] = -h.row_slopes[system_.active[k]];
+  for (int k = 0; k < m; ++k) {  // (a row of weight 0 is decoupled in S: its multiplier is 0)
+    const int row = system_.active[k];
+    lambda[k] = h.weights[row] > 0 ? -h.row_slopes[row] : 0.0;
+  }
   return lambda;
 }
 

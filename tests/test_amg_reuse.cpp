@@ -241,6 +241,8 @@ TEST(AmgReuse, OtherRowsAndSlowSolvesSetUpAfresh) {
 
 /// The dam break at a third of the shipped spacing (7 200 particles), on the pcg path, 6 steps
 /// of 1 ms (CFL about 1 at the start's speeds: steps of two Newton iterations).
+constexpr double dam_break_pcg_tolerance = 0.001;  // the scene format's default, set explicitly
+
 RunOutcome pcg_dam_break(const std::filesystem::path& out, bool reuse, const char* linear = "pcg") {
   RunOptions options;
   options.scene_path = "scenes/dam_break_2d.json";
@@ -253,6 +255,7 @@ RunOutcome pcg_dam_break(const std::filesystem::path& out, bool reuse, const cha
   options.write_frames = false;
   options.overrides = {"particle_spacing=0.0009525", "fluid.bulk_modulus=2.2e9",
                        "output_interval=0.006", std::string("solvers.ip.linear=") + linear,
+                       "solvers.ip.pcg_tolerance=" + std::to_string(dam_break_pcg_tolerance),
                        std::string("solvers.ip.reuse_preconditioner=") + (reuse ? "true" : "false")};
   return run_scene(options);
 }
@@ -264,6 +267,7 @@ TEST(AmgReuse, ThePcgPathKeepsItsHierarchyAcrossIterationsAndSteps) {
   const RunOutcome exact = pcg_dam_break(folder.path() / "exact", false, "schur");
   ASSERT_EQ(kept.exit_code, exit_ok);
   ASSERT_EQ(fresh.exit_code, exit_ok);
+  ASSERT_EQ(exact.exit_code, exit_ok);
   const nlohmann::json& a = kept.summary, &b = fresh.summary;
   EXPECT_EQ(a.at("status"), "ok");
   const long its = a.at("newton_iterations_total").get<long>();
@@ -281,17 +285,22 @@ TEST(AmgReuse, ThePcgPathKeepsItsHierarchyAcrossIterationsAndSteps) {
   EXPECT_EQ(a.at("timing").at("cg_unconverged_solves"), 0);
   // The same steps to CG's tolerance: Newton's count, and the compression of the direct path's
   // steps. CG stops at |r|_2 <= t sqrt(m) (t = pcg_tolerance x density_tolerance, m >= the
-  // particles), and a step's error in the volume ratios R dp is about r, so no particle's
-  // compression moves by more than t sqrt(N) from the exact step's (the start leaves little
-  // to CG, which then stops just inside the tolerance: the largest compression differs from the
-  // direct path's by 6e-5 here, against 8.5e-5).
+  // particles), and a step's last solve leaves an error in the volume ratios R dp of about r,
+  // so, as a rule of thumb (one solve's bound, not a proof over the run's Newton iterations),
+  // the largest compression exceeds the direct path's by at most t sqrt(N): 8.5e-5 here, where
+  // the direct path's is 8.4e-5 and the pcg runs' 2.2e-5 and 5.0e-5 (CG stops just inside its
+  // tolerance from the pressure start). Below, the runs compress as the direct one does, not
+  // orders of magnitude less (a run without the pressure's multipliers would).
   EXPECT_NEAR(static_cast<double>(its), b.at("newton_iterations_total").get<double>(), 0.1 * its + 1);
-  const double t = IpSettings{}.pcg_tolerance * a.at("ip").at("density_tolerance").get<double>();
+  const double t = dam_break_pcg_tolerance * a.at("ip").at("density_tolerance").get<double>();
   const double moved = t * std::sqrt(a.at("particles").get<double>());
   const double direct = exact.summary.at("max_density_error").get<double>();
-  EXPECT_LE(a.at("max_density_error").get<double>(), 1e-3);
-  EXPECT_NEAR(a.at("max_density_error").get<double>(), direct, moved);
-  EXPECT_NEAR(b.at("max_density_error").get<double>(), direct, moved);
+  ASSERT_GT(direct, 0.0);
+  for (const nlohmann::json* run : {&a, &b}) {
+    const double compression = run->at("max_density_error").get<double>();
+    EXPECT_LE(compression, direct + moved);
+    EXPECT_GT(compression, 0.1 * direct);
+  }
 }
 
 }  // namespace

@@ -38,8 +38,10 @@ HessianMode hessian_mode(IpHessianModel model) {
 /// path"). In 2D, since CG starts at the pressure, pcg is level with schur over 10-step runs at
 /// 9 870 and 11 858 particles, and takes 0.67-0.89 of its time at 14 878 and 0.6 at 20 000. In 3D the pcg path takes more Newton
 /// iterations (14 against 11 over 3 steps) and 60-70 CG iterations per solve, and the Schur
-/// path's later iterations in a step solve on the step's last factorization: the two are level
-/// at 27 648 3D particles and pcg takes 0.80 of schur's time at 39 366 and 0.62 at 59 582.
+/// path's later iterations in a step solve on the step's last factorization. Before the pressure
+/// start (8b13b5b) the two were level at 27 648 3D particles and pcg took 0.80 of schur's time
+/// at 39 366 and 0.62 at 59 582; since it, pcg still loses at 9 826 and 18 963 (1.1x, 1.16x),
+/// and 20 000-30 000 was not measured again.
 constexpr long pcg_crossover_particles_2d = 12000;
 constexpr long pcg_crossover_particles_3d = 30000;
 
