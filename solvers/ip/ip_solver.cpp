@@ -40,8 +40,8 @@ HessianMode hessian_mode(IpHessianModel model) {
 /// iterations (14 against 11 over 3 steps) and 60-70 CG iterations per solve, and the Schur
 /// path's later iterations in a step solve on the step's last factorization. Before the pressure
 /// start (8b13b5b) the two were level at 27 648 3D particles and pcg took 0.80 of schur's time
-/// at 39 366 and 0.62 at 59 582; since it, pcg still loses at 9 826 and 18 963 (1.1x, 1.16x),
-/// and 20 000-30 000 was not measured again.
+/// at 39 366 and 0.62 at 59 582; since it, pcg still loses at 9 826 and 18 963 (1.1x, 1.16x)
+/// and wins at 27 648 (0.80): the crossover lies between, not measured more closely yet.
 constexpr long pcg_crossover_particles_2d = 12000;
 constexpr long pcg_crossover_particles_3d = 30000;
 
