@@ -351,7 +351,8 @@ void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
     if (rho > 0) slopes[r] = weight * state.boundary().volume[b] * settings_.bulk_modulus * strain(rho, rho0);
   }
   append_rows(hessian,
-              patterned ? volume_ratio_rows(state, particles, pattern_.fluid, samples, pattern_.sample_fluid)
+              patterned && settings_.pattern_skin > 0
+                  ? volume_ratio_rows(state, particles, pattern_.fluid, samples, pattern_.sample_fluid)
                         : volume_ratio_rows(state, particles, samples),
               std::move(w), std::move(owners), std::move(slopes));
 }
@@ -389,6 +390,7 @@ bool BulkEnergy<Dim>::pattern_covers(const ParticleState<Dim>& state, const Acti
   const std::vector<int> sample_row = row_of(pattern_.samples, state.boundary().size());
   for (int b : active.samples)
     if (sample_row[b] < 0) return false;
+  if (!(settings_.pattern_skin > 0)) return true;  // rows only (pattern_rows): its pairs are the lists'
   for (size_t r = 0; r < pattern_.particles.size(); ++r)
     if (!includes(columns_of(pattern_.fluid, static_cast<int>(r)),
                   columns_of(state.fluid_neighbors, pattern_.particles[r])))
@@ -404,8 +406,10 @@ template <int Dim>
 void BulkEnergy<Dim>::grow_pattern(const ParticleState<Dim>& state, const ActiveRows& active) {
   const double rho0 = state.world().rest_density;
   const double limit = 1.0 + settings_.active_margin + settings_.pattern_margin;
+  const bool pairs = settings_.pattern_skin > 0;  // else rows only (pattern_rows)
   NeighborList padded, padded_samples;
-  state.lists_within(state.world().support_radius() * (1.0 + settings_.pattern_skin), padded, padded_samples);
+  if (pairs)
+    state.lists_within(state.world().support_radius() * (1.0 + settings_.pattern_skin), padded, padded_samples);
   // The rows: the pattern's, the active ones, and those within the pattern's margin.
   const std::vector<int> old_row = row_of(pattern_.valid ? pattern_.particles : std::vector<int>{}, state.size());
   std::vector<char> row(state.size(), 0);
@@ -428,6 +432,7 @@ void BulkEnergy<Dim>::grow_pattern(const ParticleState<Dim>& state, const Active
   for (int i = 0; i < state.size(); ++i) {
     if (!row[i]) continue;
     next.particles.push_back(i);
+    if (!pairs) continue;
     append_union({old_row[i] >= 0 ? columns_of(pattern_.fluid, old_row[i]) : none, columns_of(padded, i),
                   columns_of(state.fluid_neighbors, i)},
                  next.fluid.index, scratch);
@@ -436,6 +441,7 @@ void BulkEnergy<Dim>::grow_pattern(const ParticleState<Dim>& state, const Active
   for (int b = 0; b < sample_count; ++b) {
     if (!sample_row[b]) continue;
     next.samples.push_back(b);
+    if (!pairs) continue;
     append_union({old_sample_row[b] >= 0 ? columns_of(pattern_.sample_fluid, old_sample_row[b]) : none,
                   padded_samples.size() == sample_count ? columns_of(padded_samples, b) : none,
                   columns_of(state.sample_neighbors, b)},
@@ -451,7 +457,8 @@ template <int Dim>
 void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight,
                                   HessianMode mode, StructuredHessian& hessian) {
   const ActiveRows active = active_rows(state, mode);
-  if (settings_.pattern_skin > 0 && !pattern_covers(state, active)) grow_pattern(state, active);
+  if ((settings_.pattern_rows || settings_.pattern_skin > 0) && !pattern_covers(state, active))
+    grow_pattern(state, active);
   first_row_ = static_cast<int>(hessian.rows.rows());
   add_rows(state, weight, active, hessian);
   row_count_ = static_cast<int>(hessian.rows.rows()) - first_row_;

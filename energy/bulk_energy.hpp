@@ -54,6 +54,11 @@ struct BulkSettings {
   // The linearized bulk model (energy/linearized_bulk_energy.cpp) emits its own rows, without it.
   double pattern_skin = 0;
   double pattern_margin = 0;
+  // The pattern's rows only, each with the pairs of the state's own lists (with pattern_skin 0;
+  // the pcg path's, which has no symbolic analysis to keep): a particle within pattern_margin
+  // of the active margin, or active earlier in the step, keeps a row of weight 0, which the
+  // rows switched on along a step may take (optim/row_activation.hpp).
+  bool pattern_rows = false;
 };
 
 template <int Dim>
@@ -101,7 +106,7 @@ class BulkEnergy : public EnergyTerm<Dim> {
   /// switched on along the step").
   void activations(const ParticleState<Dim>& state, const StructuredHessian& hessian,
                    const Eigen::VectorXd& p, double threshold, std::vector<RowActivation>& out) const;
-  /// How often the rows' pattern grew (pattern_skin > 0), over the energy's life.
+  /// How often the rows' pattern grew (pattern_rows or pattern_skin > 0), over the energy's life.
   long pattern_growths() const { return pattern_growths_; }
 
   /// weight * dPsi/drho = -weight kappa V e rho0 / rho^2 of a particle or sample of rest
@@ -132,8 +137,8 @@ class BulkEnergy : public EnergyTerm<Dim> {
   /// The same for the samples (empty when samples carry no energy; 0 without fluid nearby).
   std::vector<double> sample_slopes(const ParticleState<Dim>& state, double weight) const;
 
-  /// The rows of the step's pattern (pattern_skin > 0), in the Hessian's order: particles, then
-  /// samples, each ascending, with their columns.
+  /// The rows of the step's pattern (pattern_rows or pattern_skin > 0), in the Hessian's order:
+  /// particles, then samples, each ascending, with their columns (none with pattern_skin 0).
   struct RowPattern {
     std::vector<int> particles, samples;
     NeighborList fluid, sample_fluid;  // row r: the columns (fluid particles) of row r

@@ -425,7 +425,7 @@ AmgPcgReport AmgPcgSolver::solve(const Eigen::SparseMatrix<double>& A, const std
   report.converged = converged != 0 || report.residual_norm <= settings.absolute_tolerance;
   report.solve_s = seconds_since(start);
 
-  hierarchy.record(iterations, report.converged, matrix_in.diagonal(), embedded);
+  if (settings.counts_toward_reuse || !reuse) hierarchy.record(iterations, report.converged, matrix_in.diagonal(), embedded);
   if (named && !reuse) {
     fresh->rows = rows;
     fresh->tabulate();

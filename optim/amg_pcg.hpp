@@ -48,6 +48,10 @@ struct AmgPcgSettings {
   // ... and on those rows less some that left, at most this fraction of the new rows (the left
   // rows are then decoupled rows of the hierarchy's finest level).
   double reuse_changed_rows = 0.02;
+  // AmgPcgSolver only: false for a solve on a system near the last one (the same rows, a few
+  // diagonals changed: PcgStep::solve_switched), which runs on the kept hierarchy like any
+  // other but leaves its record (iteration counts, diagonal) as the last full solve left it.
+  bool counts_toward_reuse = true;
 };
 
 struct AmgPcgReport {

@@ -46,6 +46,10 @@ struct LinearSolveTimings {
   // earlier solve had set up (LinearSolveSettings::reuse_preconditioner).
   int amg_setups = 0;
   int amg_reused_solves = 0;
+  // The iterative path's solves with rows switched on (NewtonStepSolver::solve_switched), and
+  // their CG iterations (also counted in cg_iterations).
+  int switched_solves = 0;
+  long switched_cg_iterations = 0;
 
   /// Adds another solver's work (the last_* sizes stay this one's).
   void add(const LinearSolveTimings& o) {
@@ -65,6 +69,8 @@ struct LinearSolveTimings {
     reuse_fallbacks += o.reuse_fallbacks;
     amg_setups += o.amg_setups;
     amg_reused_solves += o.amg_reused_solves;
+    switched_solves += o.switched_solves;
+    switched_cg_iterations += o.switched_cg_iterations;
   }
 };
 
@@ -205,6 +211,18 @@ class NewtonStepSolver {
   /// keeps none (the iterative path).
   virtual bool resolve(const Eigen::SparseMatrix<double>& /*rhs*/, Eigen::MatrixXd& /*p*/,
                        LinearSolveTimings& /*timings*/) {
+    return false;
+  }
+  /// The error a solve may leave in a row's predicted change R_k p against its multiplier: 0 for
+  /// the direct methods (round-off), the residual per row CG stops at for the iterative one.
+  virtual double row_error() const { return 0.0; }
+  /// For a method that keeps no factorization (resolve() false): the step of the last solve()'s
+  /// model with `rows` switched on (optim/row_activation.hpp: each row's weight raised to
+  /// rows[k].weight, the term ½ weight (offset + R_k p)²), solved afresh for rhs, into p. False
+  /// where the method cannot; p is then unspecified.
+  virtual bool solve_switched(const StructuredHessian& /*hessian*/, const Eigen::VectorXd& /*rhs*/,
+                              const std::vector<RowActivation>& /*rows*/, Eigen::VectorXd& /*p*/,
+                              LinearSolveTimings& /*timings*/) {
     return false;
   }
   /// The fill-reducing ordering carried from solve to solve, across minimizations (empty for a

@@ -29,6 +29,14 @@ class PcgStep : public NewtonStepSolver {
   std::string name() const override { return "pcg"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
+  double row_error() const override { return 10 * row_tolerance_; }
+  /// The last solve's model with `rows` switched on: S changes on those rows' diagonals (1 / w_k
+  /// becomes 1 / weight_k) and, for a row of weight 0 (decoupled in S until then), in its row and
+  /// column; the right side by the rows' offsets. CG runs again on the same AMG hierarchy, from
+  /// the last multipliers. False where CG misses its stop.
+  bool solve_switched(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
+                      const std::vector<RowActivation>& rows, Eigen::VectorXd& p,
+                      LinearSolveTimings& timings) override;
   /// The rows' owners changed meaning (renumbered particles): the kept hierarchy goes.
   void forget_ordering() override { amg_.forget(); }
 
@@ -41,6 +49,7 @@ class PcgStep : public NewtonStepSolver {
   /// lambda of S lambda = R_a B^{-1} rhs for the formed system (at least one active row).
   Eigen::VectorXd reduced_solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
                                 LinearSolveTimings& timings);
+  AmgPcgSettings cg_settings() const;
 
   double row_tolerance_;
   int max_iterations_;
@@ -48,6 +57,7 @@ class PcgStep : public NewtonStepSolver {
   AmgPcgSolver amg_;
   std::vector<int> tags_;  // the owners of S's rows (empty: the Hessian names none)
   SchurSystem system_;
+  Eigen::SparseMatrix<double> whole_;  // S of the last solve in full storage (hypre reads whole rows)
   Eigen::VectorXd previous_;  // multipliers of every row of the last solve (0: inactive)
 };
 

@@ -21,13 +21,15 @@ Eigen::SparseMatrix<double> as_columns(const RowMatrix& R, const std::vector<Row
 }
 
 /// The next round's set (positions in `seen`, ascending): the rows on that the step p still
-/// pushes (offset + R_k p < 0), and every row the problem names at p.
+/// pushes (offset + R_k p < slack: 0 for an exact solve, the row error an inexact one may leave,
+/// under which a row at its bound would flip on and off from round to round), and every row
+/// the problem names at p.
 std::vector<int> next_set(const RowMatrix& R, const Eigen::VectorXd& weights, const std::vector<int>& on,
                           const std::vector<RowActivation>& found, std::vector<RowActivation>& seen,
-                          std::vector<int>& position, const Eigen::VectorXd& p) {
+                          std::vector<int>& position, const Eigen::VectorXd& p, double slack) {
   std::vector<int> next;
   for (int k : on)
-    if (seen[k].offset + R.row(seen[k].row).dot(p) < 0) next.push_back(k);
+    if (seen[k].offset + R.row(seen[k].row).dot(p) < slack) next.push_back(k);
   for (const RowActivation& a : found) {
     if (!(a.weight > weights[a.row])) continue;
     int& k = position[a.row];
@@ -71,31 +73,39 @@ ActivationOutcome switch_rows_on(Problem& problem, const Eigen::VectorXd& x, con
   std::vector<RowActivation> seen, found, on_rows;  // seen: every row named, a column of Z each
   std::vector<int> position(static_cast<size_t>(h.rows.rows()), -1), on;
   Eigen::MatrixXd Z(p.size(), 0);
+  bool woodbury = true;  // false once `linear` keeps no factorization: each round solved afresh
   bool settled = false;  // the last step's set is the one it was solved with
   for (;; ++outcome.rounds) {
     found.clear();
     problem.activations(x, h, p, found);
-    std::vector<int> next = next_set(h.rows, h.weights, on, found, seen, position, p);
+    std::vector<int> next = next_set(h.rows, h.weights, on, found, seen, position, p, linear.row_error());
     settled = next == on;
     if (settled || outcome.rounds == settings.max_rounds) break;
     on.swap(next);
     if (on.size() > static_cast<size_t>(settings.max_rows)) break;
-    if (static_cast<long>(seen.size()) > Z.cols()) {
+    if (woodbury && static_cast<long>(seen.size()) > Z.cols()) {
       const long known = Z.cols();
       Eigen::MatrixXd solved;
-      if (!linear.resolve(as_columns(h.rows, seen, static_cast<size_t>(known)), solved, timings)) {
-        p = plain;
-        return outcome;  // no factorization to solve on: nothing was switched on
+      woodbury = linear.resolve(as_columns(h.rows, seen, static_cast<size_t>(known)), solved, timings);
+      if (woodbury) {
+        Z.conservativeResize(Eigen::NoChange, static_cast<long>(seen.size()));
+        Z.rightCols(Z.cols() - known) = solved;
       }
-      Z.conservativeResize(Eigen::NoChange, static_cast<long>(seen.size()));
-      Z.rightCols(Z.cols() - known) = solved;
     }
     on_rows.clear();
-    Eigen::MatrixXd Zon(p.size(), static_cast<long>(on.size()));
-    for (size_t a = 0; a < on.size(); ++a) {
-      on_rows.push_back(seen[on[a]]);
-      Zon.col(static_cast<long>(a)) = Z.col(on[a]);
+    for (int k : on) on_rows.push_back(seen[k]);
+    if (!woodbury) {  // no factorization to solve on: the switched model solved afresh
+      if (on_rows.empty()) {
+        p = plain;
+      } else if (!linear.solve_switched(h, -gradient, on_rows, p, timings)) {
+        p = plain;
+        outcome.fallback = true;
+        return outcome;  // nothing was switched on
+      }
+      continue;
     }
+    Eigen::MatrixXd Zon(p.size(), static_cast<long>(on.size()));
+    for (size_t a = 0; a < on.size(); ++a) Zon.col(static_cast<long>(a)) = Z.col(on[a]);
     p = switched_on_step(h, plain, on_rows, Zon);
   }
   // Once the set repeats, p minimizes (to the threshold) the model in which the rows on and the

@@ -8,7 +8,9 @@
 // (switch on the rows the step carries past their bound, switch off those it leaves on the
 // free side, until the set repeats). Each round is solved on the factorization already made,
 // by the Woodbury identity: one back-solve per row named (NewtonStepSolver::resolve), no new
-// factorization (docs/solver.md, "Rows switched on along the step"). Only rows the Hessian has
+// factorization (docs/solver.md, "Rows switched on along the step"). A method without a
+// factorization (the pcg path) solves each round's model afresh instead
+// (NewtonStepSolver::solve_switched: one more CG solve per round). Only rows the Hessian has
 // can be switched on: for the bulk energy, those within the active margin, the row pattern's
 // margin, or held by the monotone active set.
 
@@ -34,7 +36,7 @@ struct ActivationOutcome {
 
 /// Replaces p, the solution of H p = -gradient that `linear` has just computed for `h`, by
 /// the step of the model with the rows problem.activations names switched on. Keeps p where
-/// the problem names none, where the linear solve keeps no factorization, or where the
+/// the problem names none, where the linear solve can solve neither way, or where the
 /// switched-on step is no descent direction (g.p >= 0). With `multipliers` (one per row of R),
 /// writes the switched-on model's lambda = W R p (weight (offset + R_k p) on the rows on).
 ActivationOutcome switch_rows_on(Problem& problem, const Eigen::VectorXd& x, const StructuredHessian& h,

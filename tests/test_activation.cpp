@@ -147,10 +147,32 @@ TYPED_TEST(RowActivationTest, TheWoodburyStepSolvesTheSwitchedOnSystem) {
     EXPECT_LT((p - expected).norm(), 1e-8 * expected.norm());
     EXPECT_GT((p - plain).norm(), 1e-3 * plain.norm());  // the rows do change the step
   }
-  // The iterative path keeps no factorization to solve on.
-  LinearSolveTimings timings;
-  Eigen::MatrixXd Z;
-  EXPECT_FALSE(make_newton_step_solver("pcg")->resolve(U, Z, timings));
+  // The iterative path keeps no factorization to solve on: it solves the switched-on model
+  // afresh, on S with the rows' diagonals (weight > 0) or columns (weight 0) changed, to CG's
+  // tolerance. CG stops at |r|_2 <= t sqrt(m) on S's rows, each a dJ/dx, so the step's
+  // predicted volume ratios R p are within about that of the exact step's.
+  for (const double t : {1e-6, 1e-10}) {
+    SCOPED_TRACE("pcg row tolerance " + std::to_string(t));
+    LinearSolveSettings settings;
+    settings.pcg_row_tolerance = t;
+    const auto pcg = make_newton_step_solver("pcg", settings);
+    LinearSolveTimings timings;
+    Eigen::MatrixXd Z;
+    const Eigen::VectorXd plain = pcg->solve(h, -c.g, nullptr, timings);
+    EXPECT_FALSE(pcg->resolve(U, Z, timings));
+    // A round on some of the rows first, as switch_rows_on's rounds go: each round's system is
+    // the plain solve's with its own rows changed, not the last round's.
+    const std::vector<RowActivation> some(rows.begin() + 1, rows.begin() + 4);
+    Eigen::VectorXd p = plain;
+    ASSERT_TRUE(pcg->solve_switched(h, -c.g, some, p, timings));
+    ASSERT_TRUE(pcg->solve_switched(h, -c.g, rows, p, timings));
+    EXPECT_EQ(timings.switched_solves, 2);
+    EXPECT_GT(timings.switched_cg_iterations, 0);
+    const double bound = 10 * t * std::sqrt(static_cast<double>(h.rows.rows()));
+    EXPECT_LT((h.rows * (p - expected)).lpNorm<Eigen::Infinity>(), bound);
+    EXPECT_LT((p - expected).norm(), std::max(1e-7, 1e4 * t) * expected.norm());
+    EXPECT_GT((p - plain).norm(), 1e-3 * plain.norm());
+  }
 }
 
 // (b)
@@ -211,11 +233,12 @@ TYPED_TEST(RowActivationTest, TheBulkEnergyNamesTheFreeRowsTheStepCompresses) {
 // (c)
 TYPED_TEST(RowActivationTest, TheSwitchedOnStepLeavesNoFreeRowCompressed) {
   constexpr int Dim = TypeParam::value;
-  for (const double kappa : {1e6, 2.2e9}) {
-    SCOPED_TRACE("kappa " + std::to_string(kappa));
+  for (const double kappa : {1e6, 2.2e9})
+  for (const std::string name : {"schur", "pcg"}) {
+    SCOPED_TRACE("kappa " + std::to_string(kappa) + ", " + name);
     SwitchingCase<Dim> c(kappa);
     SwitchingProblem<Dim> problem(*c.potential);
-    const auto linear = make_newton_step_solver("schur");
+    const auto linear = make_newton_step_solver(name);
     LinearSolveTimings timings;
     Eigen::VectorXd multipliers;
     const Eigen::VectorXd plain = linear->solve(c.h, -c.g, &multipliers, timings);
@@ -225,19 +248,29 @@ TYPED_TEST(RowActivationTest, TheSwitchedOnStepLeavesNoFreeRowCompressed) {
         switch_rows_on(problem, c.x, c.h, c.g, *linear, ActivationSettings{}, p, &multipliers, timings);
     EXPECT_GT(outcome.rows, 0);
     EXPECT_FALSE(outcome.fallback) << "the set did not settle";
-    // Stopped one round before the set repeats, the step is not taken: the plain one is.
-    ASSERT_GE(outcome.rounds, 2) << "the set settles at once: no case for the cut-short rounds";
-    ActivationSettings cut;
-    cut.max_rounds = outcome.rounds - 1;
-    Eigen::VectorXd q = plain, unused;
-    const ActivationOutcome short_of_it = switch_rows_on(problem, c.x, c.h, c.g, *linear, cut, q, &unused, timings);
-    EXPECT_TRUE(short_of_it.fallback);
-    EXPECT_EQ(short_of_it.rows, 0);
-    EXPECT_EQ(q, plain);
+    // Stopped one round before the set repeats, the step is not taken: the plain one is. (On
+    // the pcg path in 3D the set settles at once here: no case for it.)
+    if (name == "schur") {
+      ASSERT_GE(outcome.rounds, 2) << "the set settles at once: no case for the cut-short rounds";
+    }
+    if (outcome.rounds >= 2) {
+      ActivationSettings cut;
+      cut.max_rounds = outcome.rounds - 1;
+      Eigen::VectorXd q = plain, unused;
+      const ActivationOutcome short_of_it = switch_rows_on(problem, c.x, c.h, c.g, *linear, cut, q, &unused, timings);
+      EXPECT_TRUE(short_of_it.fallback);
+      EXPECT_EQ(short_of_it.rows, 0);
+      EXPECT_EQ(q, plain);
+    }
     EXPECT_LT(c.g.dot(p), 0.0);
+    if (name == "pcg") {  // each round one more CG solve, on the plain solve's hierarchy
+      EXPECT_EQ(timings.switched_solves, outcome.rounds + (outcome.rounds >= 2 ? outcome.rounds - 1 : 0));
+    }
     // The rows switched on are those whose multipliers are not W R p: the switched-on model's
     // weight (offset + R_k p), a push (lambda <= 0), never a pull. They carry their compressed
-    // energy, so they may compress; no other free row is compressed past the threshold.
+    // energy, so they may compress; no other free row is compressed past the threshold. An
+    // inexact solve (pcg) keeps a row on while offset + R_k p stays below its row error, so
+    // there a row may pull by up to its weight times that error.
     const Eigen::VectorXd lambda = c.h.weights.cwiseProduct(c.h.rows * p);
     const std::vector<double> e = c.strains();
     std::vector<char> on(static_cast<size_t>(c.h.rows.rows()), 0);
@@ -247,10 +280,12 @@ TYPED_TEST(RowActivationTest, TheSwitchedOnStepLeavesNoFreeRowCompressed) {
       on[static_cast<size_t>(k)] = 1;
       ++switched;
       EXPECT_GE(e[static_cast<size_t>(k)], 0.0) << "row " << k << " was compressed already";
-      EXPECT_LE(multipliers[k], 0.0) << "row " << k;
+      const int owner = c.h.row_owner[k];
+      const double volume = owner >= 0 ? c.world.fluid.rest_volume : c.world.boundary.volume[-1 - owner];
+      EXPECT_LE(multipliers[k], c.dt * c.dt * volume * kappa * linear->row_error()) << "row " << k;
     }
     EXPECT_EQ(switched, outcome.rows);
-    EXPECT_LE(c.worst_overshoot(p, on), 0.0);
+    EXPECT_LE(c.worst_overshoot(p, on), linear->row_error());
 
   }
 }

@@ -277,11 +277,14 @@ TEST(AmgReuse, ThePcgPathKeepsItsHierarchyAcrossIterationsAndSteps) {
                 setups, reused, a.at("timing").at("cg_iterations").get<long>(),
                 b.at("newton_iterations_total").get<long>(), b.at("timing").at("amg_setups").get<long>(),
                 b.at("timing").at("cg_iterations").get<long>());
-  EXPECT_EQ(setups + reused, its);  // one solve a Newton iteration, each counted once
+  // One solve a Newton iteration and one per round of rows switched on, each counted once.
+  const long switched = a.at("timing").at("switched_solves");
+  EXPECT_EQ(setups + reused, its + switched);
   EXPECT_GT(its, a.at("steps").get<long>());  // solves within steps as well as across them
   EXPECT_GT(reused, setups);
   EXPECT_EQ(b.at("timing").at("amg_reused_solves"), 0);
-  EXPECT_EQ(b.at("timing").at("amg_setups"), b.at("newton_iterations_total"));
+  EXPECT_EQ(b.at("timing").at("amg_setups").get<long>(),
+            b.at("newton_iterations_total").get<long>() + b.at("timing").at("switched_solves").get<long>());
   EXPECT_EQ(a.at("timing").at("cg_unconverged_solves"), 0);
   // The same steps to CG's tolerance: Newton's count, and the compression of the direct path's
   // steps. CG stops at |r|_2 <= t sqrt(m) (t = pcg_tolerance x density_tolerance, m >= the

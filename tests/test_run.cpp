@@ -131,6 +131,44 @@ TEST(RunLinearSolve, PcgFollowsTheCholmodRunOnTheWaterDamBreak) {
   EXPECT_LT(position_rms(a.back(), b.back()), 0.01 * spacing);
 }
 
+// Rows switched on along a step (solvers.ip.predict_activations) on both paths: through the
+// dam break's impact (0.12 s at 1 ms, real water) the pcg path switches rows on in about as
+// many directions as the direct path, and so takes its Newton iterations within 5 %. Without
+// it the pcg path took 295 iterations against the direct path's 242 (docs/performance.md,
+// "Rows switched on, on the pcg path").
+TEST(RunLinearSolve, ThePcgPathSwitchesRowsOnAsTheDirectPathDoes) {
+  testing_support::TempFolder folder;
+  auto run = [&](const std::string& linear) {
+    RunOptions options;
+    options.scene_path = "scenes/dam_break_2d.json";
+    options.solver = "ip";
+    options.out_dir = (folder.path() / linear).string();
+    options.dt = 0.001;
+    options.end_time = 0.12;
+    options.threads = 1;
+    options.quiet = true;
+    options.write_frames = false;
+    options.overrides = {"fluid.bulk_modulus=2.2e9", "output_interval=0.12", "solvers.ip.linear=" + linear};
+    return run_scene(options);
+  };
+  const RunOutcome schur = run("schur");
+  const RunOutcome pcg = run("pcg");
+  ASSERT_EQ(schur.exit_code, exit_ok) << schur.summary["message"];
+  ASSERT_EQ(pcg.exit_code, exit_ok) << pcg.summary["message"];
+  EXPECT_EQ(pcg.summary["status"], "ok");
+  const double directions_schur = schur.summary["activations"]["directions"].get<double>();
+  const double directions_pcg = pcg.summary["activations"]["directions"].get<double>();
+  EXPECT_GE(directions_schur, 20);
+  EXPECT_NEAR(directions_pcg, directions_schur, 0.25 * directions_schur);
+  EXPECT_EQ(pcg.summary["activations"]["fallbacks"], 0);
+  // One CG solve per round of rows switched on, at least one per direction.
+  EXPECT_GE(pcg.summary["timing"]["switched_solves"].get<double>(), directions_pcg);
+  const double its_schur = schur.summary["newton_iterations_total"].get<double>();
+  const double its_pcg = pcg.summary["newton_iterations_total"].get<double>();
+  EXPECT_NEAR(its_pcg, its_schur, 0.05 * its_schur);
+  EXPECT_LE(pcg.summary["max_density_error"].get<double>(), 1e-4);
+}
+
 // `linear = "auto"` takes pcg from the measured crossover, which differs by dimension
 // (solvers/ip/ip_solver.cpp): 12 000 fluid particles in 2D, 30 000 in 3D. One short step from
 // rest on each side of the 2D threshold, and a 3D scene above the 2D one.

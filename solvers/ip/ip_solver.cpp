@@ -64,7 +64,13 @@ PotentialSettings potential_settings(const Scene& scene, bool linearized, const 
   p.bulk.model_row_weight = scene.ip.model_row_weight;
   p.bulk.monotone_row_weight = scene.ip.monotone_row_weight;
   p.bulk.boundary_energy = scene.ip.boundary_energy;
-  p.bulk.pattern_skin = linear == to_string(IpLinearSolve::pcg) ? 0.0 : scene.ip.pattern_skin;
+  // The pcg path keeps the pattern's rows without its pair skin: the rows are those
+  // predict_activations switches on (weight 0 until then); the extra pairs serve CHOLMOD's
+  // symbolic analysis, which the pcg path has not, and cost it 13 % of a 10-step run at 10^4
+  // particles (docs/performance.md, "Rows switched on, on the pcg path").
+  const bool pcg = linear == to_string(IpLinearSolve::pcg);
+  p.bulk.pattern_skin = pcg ? 0.0 : scene.ip.pattern_skin;
+  p.bulk.pattern_rows = pcg && scene.ip.predict_activations && scene.ip.pattern_skin > 0;
   p.bulk.pattern_margin = scene.ip.pattern_margin;
   p.hessian_mode = hessian_mode(scene.ip.hessian);
   p.barrier_distance = scene.ip.barrier_distance;
@@ -135,9 +141,7 @@ class IpSolver : public Solver<Dim> {
     // took 6.72 Newton iterations per step against 4.52 (docs/solver.md, "The extrapolation step").
     newton_.settings().extrapolation_step =
         settings_.extrapolation_step && settings_.hessian == IpHessianModel::gauss_newton;
-    // The iterative path keeps no factorization to solve again on (NewtonStepSolver::resolve).
-    newton_.settings().predict_activations =
-        settings_.predict_activations && newton_.linear_solver().name() != to_string(IpLinearSolve::pcg);
+    newton_.settings().predict_activations = settings_.predict_activations;
     problem_.set_activation_fraction(settings_.activation_threshold);
     if (settings_.trace_newton) {
       problem_.set_tracing(true);
@@ -481,6 +485,8 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                        {"reuse_fallbacks", stats_.reuse_fallbacks},
                        {"amg_setups", stats_.amg_setups},
                        {"amg_reused_solves", stats_.amg_reused_solves},
+                       {"switched_solves", stats_.switched_solves},
+                       {"switched_cg_iterations", stats_.switched_cg_iterations},
                        {"line_search_s", stats_.line_search_s}};
   summary["ip"] = {{"dt", dt_},
                    {"hessian", to_string(settings_.hessian)},

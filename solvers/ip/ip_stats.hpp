@@ -39,6 +39,8 @@ struct IpStats {
   long factorizations = 0, reused_solves = 0, reuse_cg_iterations = 0, reuse_fallbacks = 0;
   // The pcg path's AMG setups, and its solves on a hierarchy kept from an earlier one.
   long amg_setups = 0, amg_reused_solves = 0;
+  // ... and its solves with rows switched on (NewtonStepSolver::solve_switched), their CG iterations.
+  long switched_solves = 0, switched_cg_iterations = 0;
   double viscosity_s = 0;
   double hessian_s = 0, line_search_s = 0, factorization_s = 0, solve_s = 0, analysis_s = 0;
   double min_boundary_distance = std::numeric_limits<double>::infinity();
@@ -91,6 +93,8 @@ struct IpStats {
     reuse_fallbacks += report.linear.reuse_fallbacks;
     amg_setups += report.linear.amg_setups;
     amg_reused_solves += report.linear.amg_reused_solves;
+    switched_solves += report.linear.switched_solves;
+    switched_cg_iterations += report.linear.switched_cg_iterations;
   }
 
   /// A double as text that std::stod reads back exactly, infinities included.
@@ -122,6 +126,7 @@ struct IpStats {
         {"cg_unconverged", cg_unconverged},
         {"factor_reuse", {factorizations, reused_solves, reuse_cg_iterations, reuse_fallbacks}},
         {"amg_reuse", {amg_setups, amg_reused_solves}},
+        {"switched_solves", {switched_solves, switched_cg_iterations}},
         {"seconds", {viscosity_s, hessian_s, line_search_s, factorization_s, solve_s, analysis_s}},
         {"min_boundary_distance", std::isfinite(min_boundary_distance)
                                       ? nlohmann::json(min_boundary_distance)
@@ -159,6 +164,8 @@ struct IpStats {
     reuse_cg_iterations = reuse.at(2), reuse_fallbacks = reuse.at(3);
     const std::vector<long> amg = j.value("amg_reuse", std::vector<long>{0, 0});  // absent in older checkpoints
     amg_setups = amg.at(0), amg_reused_solves = amg.at(1);
+    const std::vector<long> switched = j.value("switched_solves", std::vector<long>{0, 0});  // absent in older checkpoints
+    switched_solves = switched.at(0), switched_cg_iterations = switched.at(1);
     const std::vector<double> s = j.at("seconds");
     viscosity_s = s.at(0), hessian_s = s.at(1), line_search_s = s.at(2);
     factorization_s = s.at(3), solve_s = s.at(4), analysis_s = s.at(5);
