@@ -1,5 +1,6 @@
 #include "optim/pcg_step.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -72,9 +73,9 @@ Eigen::VectorXd galerkin_start(const Eigen::SparseMatrix<double>& S, const Eigen
 
 }  // namespace
 
-AmgPcgSettings PcgStep::cg_settings() const {
+AmgPcgSettings PcgStep::cg_settings(long carried) const {
   AmgPcgSettings settings;
-  settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(system_.size()));
+  settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(std::max(carried, 1L)));
   settings.max_iterations = max_iterations_;
   settings.reuse_hierarchy = reuse_preconditioner_;
   return settings;
@@ -84,7 +85,9 @@ Eigen::VectorXd PcgStep::reduced_solve(const StructuredHessian& h, const Eigen::
                                        LinearSolveTimings& timings) {
   const long rows = h.weights.size();
   const int m = system_.size();
-  const AmgPcgSettings settings = cg_settings();
+  // The stop counts the rows that carry a weight: an identity row of weight 0 (the pattern's,
+  // optim/schur_system.hpp) has no residual, and counting it would loosen the others' stop.
+  const AmgPcgSettings settings = cg_settings((h.weights.array() > 0).count());
   const auto expanding = StopwatchClock::now();
   whole_ = whole_schur_matrix(system_);
   timings.factorization_s += seconds_since(expanding);
@@ -121,6 +124,59 @@ Eigen::VectorXd PcgStep::solve(const StructuredHessian& h, const Eigen::VectorXd
   return p;
 }
 
+/// The entries of a matrix changed, with their values, put back on run() or at the end of scope
+/// (a throw included).
+struct PcgStep::Restore {
+  std::vector<std::pair<double*, double>> saved;
+  void set(double& entry, double value) {
+    saved.emplace_back(&entry, entry);
+    entry = value;
+  }
+  void run() {
+    for (auto e = saved.rbegin(); e != saved.rend(); ++e) *e->first = e->second;
+    saved.clear();
+  }
+  ~Restore() { run(); }
+};
+
+std::vector<Eigen::SparseVector<double>> PcgStep::switch_rows(const StructuredHessian& h,
+                                                              const std::vector<RowActivation>& rows,
+                                                              const std::vector<char>& decoupled,
+                                                              Eigen::VectorXd& shifted, Restore& restore) {
+  // The model's terms for the rows on: Hessian + (weight - w) r r^T, right side - weight offset r.
+  // In S a row with a weight changes only its diagonal 1 / w; a row of weight 0 is decoupled
+  // there (identity row, couplings stored as zeros, R_a's and R_a B^-1's rows too), so its
+  // column S_lk = R_l B^-1 R_k^T is computed here on S's structure, and its part of the right
+  // side and of the back-substitution goes through y_k = B^-1 R_k^T (returned, empty for the
+  // other rows). No entry is inserted: S's structure does not depend on the weights.
+  std::vector<Eigen::SparseVector<double>> y(rows.size());
+  for (size_t a = 0; a < rows.size(); ++a) {
+    const RowActivation& r = rows[a];
+    const auto row = h.rows.row(r.row);
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(h.rows, r.row); e; ++e)
+      shifted[e.index()] -= r.weight * r.offset * e.value();
+    if (!decoupled[r.row]) {
+      double& d = whole_.coeffRef(r.row, r.row);
+      restore.set(d, d + 1.0 / r.weight - 1.0 / h.weights[r.row]);
+      continue;
+    }
+    y[a] = system_.B_inverse * row.transpose();
+    for (Eigen::SparseMatrix<double>::InnerIterator e(whole_, r.row); e; ++e) {
+      const int l = static_cast<int>(e.index());
+      if (l == r.row) {
+        restore.set(e.valueRef(), 1.0 / r.weight + row.dot(y[a]));
+        continue;
+      }
+      // Rows of weight 0 stay decoupled; a pair of rows on is set once, from the lower index.
+      if (!(h.weights[l] > 0) && !(decoupled[l] && l > r.row)) continue;
+      const double value = h.rows.row(l).dot(y[a]);
+      restore.set(e.valueRef(), value);
+      restore.set(whole_.coeffRef(r.row, l), value);
+    }
+  }
+  return y;
+}
+
 bool PcgStep::solve_switched(const StructuredHessian& h, const Eigen::VectorXd& rhs,
                              const std::vector<RowActivation>& rows, Eigen::VectorXd& p,
                              LinearSolveTimings& timings) {
@@ -131,67 +187,36 @@ bool PcgStep::solve_switched(const StructuredHessian& h, const Eigen::VectorXd& 
   auto start = StopwatchClock::now();
   std::vector<char> decoupled(static_cast<size_t>(m), 0);  // rows on that had weight 0
   for (const RowActivation& r : rows) decoupled[r.row] = h.weights[r.row] > 0 ? 0 : 1;
-  // The model's terms for the rows on: Hessian + (weight - w) r r^T, right side - weight offset r.
-  // In S a row with a weight changes only its diagonal 1 / w; a row of weight 0 is decoupled
-  // there (identity row, couplings stored as zeros, R_a's and R_a B^-1's rows too), so its
-  // column S_lk = R_l B^-1 R_k^T is computed here on S's structure, and its part of the right
-  // side and of the back-substitution goes through y_k = B^-1 R_k^T.
   Eigen::VectorXd shifted = rhs;
-  std::vector<std::pair<double*, double>> saved;  // entries of whole_ changed, their values
-  std::vector<Eigen::SparseVector<double>> y(rows.size());
-  const auto set = [&](double& entry, double value) {
-    saved.emplace_back(&entry, entry);
-    entry = value;
-  };
-  for (size_t a = 0; a < rows.size(); ++a) {
-    const RowActivation& r = rows[a];
-    const auto row = h.rows.row(r.row);
-    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(h.rows, r.row); e; ++e)
-      shifted[e.index()] -= r.weight * r.offset * e.value();
-    if (!decoupled[r.row]) {
-      double& d = whole_.coeffRef(r.row, r.row);
-      set(d, d + 1.0 / r.weight - 1.0 / h.weights[r.row]);
-      continue;
-    }
-    y[a] = system_.B_inverse * row.transpose();
-    for (Eigen::SparseMatrix<double>::InnerIterator e(whole_, r.row); e; ++e) {
-      const int l = static_cast<int>(e.index());
-      if (l == r.row) {
-        set(e.valueRef(), 1.0 / r.weight + row.dot(y[a]));
-        continue;
-      }
-      // Rows of weight 0 stay decoupled; a pair of rows on is set once, from the lower index.
-      if (!(h.weights[l] > 0) && !(decoupled[l] && l > r.row)) continue;
-      const double value = h.rows.row(l).dot(y[a]);
-      set(e.valueRef(), value);
-      set(whole_.coeffRef(r.row, l), value);
-    }
-  }
+  Restore restore;  // whole_ as the plain solve left it, after the solve (or a throw)
+  const long entries = whole_.nonZeros();
+  const std::vector<Eigen::SparseVector<double>> y = switch_rows(h, rows, decoupled, shifted, restore);
+  if (whole_.nonZeros() != entries || !whole_.isCompressed())
+    throw std::logic_error("PCG step: switching rows on changed S's structure");
   Eigen::VectorXd b = schur_rhs(system_, shifted);
   for (size_t a = 0; a < rows.size(); ++a)
     if (decoupled[rows[a].row]) b[rows[a].row] = y[a].dot(shifted);
   timings.solve_s += seconds_since(start);
   // The start: the plain solve's multipliers, and a Jacobi step on the rows switched on, in one
-  // Galerkin step (on the dam break 12.8 CG iterations per switched solve, against 27.5 from
-  // the plain multipliers with weight (offset + R_k p) on the rows switched on).
+  // Galerkin step (on the dam break 14.1-14.7 CG iterations per switched solve, against 25.8
+  // from the plain multipliers with CG's unknowns weight R_k p on the rows switched on).
   const Eigen::VectorXd residual = b - whole_ * previous_;
   Eigen::VectorXd jacobi = Eigen::VectorXd::Zero(m);
   for (const RowActivation& r : rows) jacobi[r.row] = residual[r.row] / whole_.coeff(r.row, r.row);
   Eigen::VectorXd lambda = galerkin_start(whole_, b, {&previous_, &jacobi});
-  AmgPcgSettings settings = cg_settings();
+  long carried = (h.weights.array() > 0).count();
+  for (const RowActivation& r : rows) carried += decoupled[r.row];
+  AmgPcgSettings settings = cg_settings(carried);
   settings.counts_toward_reuse = false;  // a nearby system: the hierarchy's reuse test ignores it
   const AmgPcgReport report = amg_.solve(whole_, tags_, b, lambda, settings);
-  for (auto e = saved.rbegin(); e != saved.rend(); ++e) *e->first = e->second;
+  restore.run();
   timings.factorization_s += report.setup_s;
   timings.solve_s += report.solve_s;
   timings.cg_iterations += report.iterations;
   timings.switched_cg_iterations += report.iterations;
   ++timings.switched_solves;
   ++(report.reused_hierarchy ? timings.amg_reused_solves : timings.amg_setups);
-  if (!report.converged) {
-    ++timings.cg_unconverged;
-    return false;
-  }
+  if (!report.converged) return false;  // the plain step is kept (an activation fallback)
   start = StopwatchClock::now();
   p = schur_back_substitute(system_, shifted, lambda);
   for (size_t a = 0; a < rows.size(); ++a)

@@ -49,7 +49,15 @@ class PcgStep : public NewtonStepSolver {
   /// lambda of S lambda = R_a B^{-1} rhs for the formed system (at least one active row).
   Eigen::VectorXd reduced_solve(const StructuredHessian& h, const Eigen::VectorXd& rhs,
                                 LinearSolveTimings& timings);
-  AmgPcgSettings cg_settings() const;
+  struct Restore;  // entries of whole_ changed, put back (pcg_step.cpp)
+  /// CG's settings, its stop at the row tolerance over `carried` rows (those with a weight).
+  AmgPcgSettings cg_settings(long carried) const;
+  /// whole_ and the right side `shifted` with `rows` switched on (solve_switched); `decoupled`:
+  /// per row, switched on with weight 0 before. The changed entries go into `restore`.
+  std::vector<Eigen::SparseVector<double>> switch_rows(const StructuredHessian& h,
+                                                       const std::vector<RowActivation>& rows,
+                                                       const std::vector<char>& decoupled,
+                                                       Eigen::VectorXd& shifted, Restore& restore);
 
   double row_tolerance_;
   int max_iterations_;

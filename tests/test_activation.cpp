@@ -1,12 +1,16 @@
 // Rows switched on along a Newton step (optim/row_activation.hpp, BulkEnergy::activations):
 //  (a) the Woodbury step on the kept factorization is the solution of the switched-on system,
 //      on the Schur and the full paths, rows of weight 0 (the pattern's) and of model weight;
+//      and so is the pcg path's step solved afresh (PcgStep::solve_switched), to CG's tolerance;
 //  (b) the bulk energy names exactly the free rows (J >= 1) that the step compresses past the
 //      threshold, to first order (checked against the densities at x + t p);
 //  (c) on a state whose plain Newton step compresses free particles, the switched-on step
 //      leaves none but the rows it switched on compressed past the threshold (to first order),
-//      those rows push and never pull, and the step descends; cut one round short of the set
-//      repeating, the plain step is kept.
+//      those rows push and never pull (on the pcg path: by at most their weight times CG's
+//      row error), and the step descends; cut one round short of the set repeating, the
+//      plain step is kept; on the direct and the pcg paths;
+//  (d) the pcg path's pattern, its rows only (BulkSettings::pattern_rows), gives the matrix of
+//      the whole pattern without the whole pattern's pairs beyond r_s.
 
 #include <gtest/gtest.h>
 
@@ -106,19 +110,29 @@ TYPED_TEST(RowActivationTest, TheWoodburyStepSolvesTheSwitchedOnSystem) {
   constexpr int Dim = TypeParam::value;
   SwitchingCase<Dim> c(1e6);
   const StructuredHessian& h = c.h;
-  // Rows of both kinds: of weight 0 (held by the pattern) and of positive weight.
-  std::vector<RowActivation> rows;
+  // Rows of both kinds: of weight 0 (held by the pattern) and of positive weight. Among those of
+  // weight 0, two that share a particle (their coupling in S is set once, from one of them); and
+  // one more of weight 0 kept out of the set, for the first round below.
   const double full = h.weights.maxCoeff();
   ASSERT_GT(full, 0.0);
-  int zero = 0, positive = 0;
-  for (int k = 0; k < h.rows.rows() && rows.size() < 8; ++k) {
-    const bool is_zero = h.weights[k] == 0;
-    if ((is_zero && zero >= 4) || (!is_zero && positive >= 4)) continue;
-    (is_zero ? zero : positive) += 1;
+  std::vector<int> zeros, positives;
+  for (int k = 0; k < h.rows.rows(); ++k) (h.weights[k] == 0 ? zeros : positives).push_back(k);
+  ASSERT_GE(zeros.size(), 3u);
+  ASSERT_GE(positives.size(), 2u);
+  const auto couple = [&](int a, int b) {
+    return Eigen::RowVectorXd(h.rows.row(a)).cwiseAbs().dot(Eigen::RowVectorXd(h.rows.row(b)).cwiseAbs()) > 0;
+  };
+  int first = -1, second = -1;
+  for (size_t i = 0; i < zeros.size() && first < 0; ++i)
+    for (size_t j = i + 1; j < zeros.size() && first < 0; ++j)
+      if (couple(zeros[i], zeros[j])) first = zeros[i], second = zeros[j];
+  ASSERT_GE(first, 0) << "no two rows of weight 0 couple";
+  const int extra = *std::find_if(zeros.begin(), zeros.end(), [&](int k) { return k != first && k != second; });
+  std::vector<int> chosen{first, second};
+  for (size_t i = 0; i < positives.size() && i < 4; ++i) chosen.push_back(positives[i]);
+  std::vector<RowActivation> rows;
+  for (int k : chosen)
     rows.push_back({k, full * (1.5 + 0.25 * static_cast<double>(rows.size())), 2e-4 * static_cast<double>(rows.size() % 3)});
-  }
-  ASSERT_GE(zero, 2);
-  ASSERT_GE(positive, 2);
 
   // The switched-on system, dense: H + sum (weight - w_k) r_k r_k^T, rhs - sum weight offset r_k.
   Eigen::MatrixXd H = testing_support::dense_hessian<Dim>(h);
@@ -160,9 +174,11 @@ TYPED_TEST(RowActivationTest, TheWoodburyStepSolvesTheSwitchedOnSystem) {
     Eigen::MatrixXd Z;
     const Eigen::VectorXd plain = pcg->solve(h, -c.g, nullptr, timings);
     EXPECT_FALSE(pcg->resolve(U, Z, timings));
-    // A round on some of the rows first, as switch_rows_on's rounds go: each round's system is
-    // the plain solve's with its own rows changed, not the last round's.
-    const std::vector<RowActivation> some(rows.begin() + 1, rows.begin() + 4);
+    // A round on other rows first, as switch_rows_on's rounds go: each round's system is the
+    // plain solve's with its own rows changed, not the last round's. That round has a row of
+    // positive weight of the final set (its diagonal changed twice if not put back) and a row
+    // of weight 0 outside it (left coupled if not put back).
+    const std::vector<RowActivation> some{{extra, full * 1.3, 1e-4}, *std::find_if(rows.begin(), rows.end(), [&](const RowActivation& r) { return h.weights[r.row] > 0; })};
     Eigen::VectorXd p = plain;
     ASSERT_TRUE(pcg->solve_switched(h, -c.g, some, p, timings));
     ASSERT_TRUE(pcg->solve_switched(h, -c.g, rows, p, timings));
@@ -288,6 +304,33 @@ TYPED_TEST(RowActivationTest, TheSwitchedOnStepLeavesNoFreeRowCompressed) {
     EXPECT_LE(c.worst_overshoot(p, on), linear->row_error());
 
   }
+}
+
+// (d)
+TYPED_TEST(RowActivationTest, ThePatternsRowsAloneGiveTheWholePatternsMatrix) {
+  constexpr int Dim = TypeParam::value;
+  SwitchingCase<Dim> whole(2.2e9);  // the whole pattern: pattern_skin 0.02
+  auto hessian_with = [&](double skin, bool rows_only) {
+    PotentialSettings settings = whole.settings;
+    settings.bulk.pattern_skin = skin;
+    settings.bulk.pattern_rows = rows_only;
+    IncrementalPotential<Dim> potential(whole.world, settings);
+    potential.begin_step(whole.x_n, whole.v_n, whole.dt, whole.dt);
+    StructuredHessian h;
+    potential.hessian(whole.x_n, h);
+    return h;
+  };
+  const StructuredHessian rows_only = hessian_with(0.0, true), none = hessian_with(0.0, false);
+  EXPECT_EQ(rows_only.row_owner, whole.h.row_owner);
+  EXPECT_EQ(rows_only.weights, whole.h.weights);
+  EXPECT_GT((rows_only.weights.array() == 0).count(), 0) << "no row of weight 0: no case";
+  const Eigen::MatrixXd R = Eigen::MatrixXd(rows_only.rows), R_whole = Eigen::MatrixXd(whole.h.rows);
+  EXPECT_LE((R - R_whole).norm(), 1e-13 * R_whole.norm());
+  // The whole pattern's extra pairs are exact zeros that the rows alone do not carry.
+  EXPECT_LT(rows_only.rows.nonZeros(), whole.h.rows.nonZeros());
+  // Without the pattern, only the rows with a weight.
+  EXPECT_EQ((none.weights.array() == 0).count(), 0);
+  EXPECT_EQ(none.weights.size(), (whole.h.weights.array() > 0).count());
 }
 
 }  // namespace

@@ -161,8 +161,10 @@ TEST(RunLinearSolve, ThePcgPathSwitchesRowsOnAsTheDirectPathDoes) {
   EXPECT_GE(directions_schur, 20);
   EXPECT_NEAR(directions_pcg, directions_schur, 0.25 * directions_schur);
   EXPECT_EQ(pcg.summary["activations"]["fallbacks"], 0);
-  // One CG solve per round of rows switched on, at least one per direction.
-  EXPECT_GE(pcg.summary["timing"]["switched_solves"].get<double>(), directions_pcg);
+  // One CG solve per round of rows switched on: at most 3 rounds (ActivationSettings) for each
+  // direction that named rows, switched on or fallen back.
+  EXPECT_LE(pcg.summary["timing"]["switched_solves"].get<double>(),
+            3 * (directions_pcg + pcg.summary["activations"]["fallbacks"].get<double>()));
   const double its_schur = schur.summary["newton_iterations_total"].get<double>();
   const double its_pcg = pcg.summary["newton_iterations_total"].get<double>();
   EXPECT_NEAR(its_pcg, its_schur, 0.05 * its_schur);

@@ -54,8 +54,7 @@ std::string linear_name(const Scene& scene, long particles) {
 }
 
 /// The potential's settings; `linearized` selects the linearized bulk term, `linear` names the
-/// linear path (the pcg path gets no row pattern: its AMG setup runs at every solve anyway,
-/// and its stop tolerance and warm start count the rows).
+/// linear path (the pcg path gets the row pattern's rows only, below).
 PotentialSettings potential_settings(const Scene& scene, bool linearized, const std::string& linear) {
   PotentialSettings p;
   p.bulk.bulk_modulus = scene.fluid.bulk_modulus;
