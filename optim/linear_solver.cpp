@@ -548,7 +548,7 @@ std::unique_ptr<NewtonStepSolver> make_newton_step_solver(const std::string& nam
   if (name == "schur") return std::make_unique<SchurCholeskyStep>(settings);
   if (name == "pcg")
     return std::make_unique<PcgStep>(settings.pcg_row_tolerance, settings.pcg_max_iterations,
-                                     settings.reuse_preconditioner);
+                                     settings.reuse_preconditioner, settings.pcg_preconditioner_drop);
   throw std::invalid_argument("unknown linear solve '" + name + "' (expected full, schur or pcg)");
 }
 

@@ -187,6 +187,9 @@ struct LinearSolveSettings {
   // The PCG step's RMS residual per active row of the reduced system (optim/pcg_step.hpp).
   double pcg_row_tolerance = 1e-6;
   int pcg_max_iterations = 500;
+  // The PCG step's AMG preconditioner matrix drops S's entries below this x sqrt(a_ii a_jj)
+  // (AmgPcgSettings::preconditioner_drop; the IP solver sets it by dimension).
+  double pcg_preconditioner_drop = 0.01;
   // The PCG step keeps its AMG hierarchy for later solves on the same rows (optim/amg_pcg.hpp).
   bool reuse_preconditioner = true;
   // The Schur path's solves on an earlier factorization (SchurCholeskyStep): on or off, the

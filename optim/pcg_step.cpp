@@ -9,8 +9,11 @@
 
 namespace ipsph {
 
-PcgStep::PcgStep(double row_tolerance, int max_iterations, bool reuse_preconditioner)
-    : row_tolerance_(row_tolerance), max_iterations_(max_iterations), reuse_preconditioner_(reuse_preconditioner) {
+PcgStep::PcgStep(double row_tolerance, int max_iterations, bool reuse_preconditioner, double preconditioner_drop)
+    : row_tolerance_(row_tolerance),
+      max_iterations_(max_iterations),
+      reuse_preconditioner_(reuse_preconditioner),
+      preconditioner_drop_(preconditioner_drop) {
   if (!(row_tolerance > 0) || !std::isfinite(row_tolerance))
     throw std::invalid_argument("the PCG step needs a row tolerance > 0");
 }
@@ -78,6 +81,7 @@ AmgPcgSettings PcgStep::cg_settings(long carried) const {
   settings.absolute_tolerance = row_tolerance_ * std::sqrt(static_cast<double>(std::max(carried, 1L)));
   settings.max_iterations = max_iterations_;
   settings.reuse_hierarchy = reuse_preconditioner_;
+  settings.preconditioner_drop = preconditioner_drop_;
   return settings;
 }
 

@@ -25,7 +25,9 @@ namespace ipsph {
 class PcgStep : public NewtonStepSolver {
  public:
   /// row_tolerance > 0: RMS residual per active row of S lambda = R_a B^{-1} rhs.
-  explicit PcgStep(double row_tolerance, int max_iterations = 500, bool reuse_preconditioner = true);
+  /// preconditioner_drop: AmgPcgSettings::preconditioner_drop.
+  explicit PcgStep(double row_tolerance, int max_iterations = 500, bool reuse_preconditioner = true,
+                   double preconditioner_drop = 0.01);
   std::string name() const override { return "pcg"; }
   Eigen::VectorXd solve(const StructuredHessian& hessian, const Eigen::VectorXd& rhs,
                         Eigen::VectorXd* multipliers, LinearSolveTimings& timings) override;
@@ -62,6 +64,7 @@ class PcgStep : public NewtonStepSolver {
   double row_tolerance_;
   int max_iterations_;
   bool reuse_preconditioner_;
+  double preconditioner_drop_;
   AmgPcgSolver amg_;
   std::vector<int> tags_;  // the owners of S's rows (empty: the Hessian names none)
   SchurSystem system_;

@@ -171,9 +171,9 @@ TEST(RunLinearSolve, ThePcgPathSwitchesRowsOnAsTheDirectPathDoes) {
   EXPECT_LE(pcg.summary["max_density_error"].get<double>(), 1e-4);
 }
 
-// `linear = "auto"` takes pcg from the measured crossover, which differs by dimension
-// (solvers/ip/ip_solver.cpp): 12 000 fluid particles in 2D, 30 000 in 3D. One short step from
-// rest on each side of the 2D threshold, and a 3D scene above the 2D one.
+// `linear = "auto"` takes pcg from the measured crossover of each dimension
+// (solvers/ip/ip_solver.cpp): 12 000 fluid particles in 2D and in 3D. One short step from rest
+// on each side of each threshold.
 TEST(RunLinearSolve, AutoTakesPcgFromEachDimensionsCrossover) {
   testing_support::TempFolder folder;
   auto run = [&](const std::string& scene, double spacing) {
@@ -193,14 +193,19 @@ TEST(RunLinearSolve, AutoTakesPcgFromEachDimensionsCrossover) {
   };
   const nlohmann::json below = run("scenes/dam_break_2d.json", 7.5e-4);
   const nlohmann::json above = run("scenes/dam_break_2d.json", 7.2e-4);
-  const nlohmann::json three = run("scenes/dam_break_3d.json", 3.0e-3);
+  const nlohmann::json below_3d = run("scenes/dam_break_3d.json", 3.3e-3);
+  const nlohmann::json above_3d = run("scenes/dam_break_3d.json", 3.0e-3);
   ASSERT_LT(below["particles"].get<long>(), 12000);
   ASSERT_GE(above["particles"].get<long>(), 12000);
-  ASSERT_GE(three["particles"].get<long>(), 12000);
-  ASSERT_LT(three["particles"].get<long>(), 30000);
+  ASSERT_LT(below_3d["particles"].get<long>(), 12000);
+  ASSERT_GE(above_3d["particles"].get<long>(), 12000);
   EXPECT_EQ(below["ip"]["linear"], "schur");
   EXPECT_EQ(above["ip"]["linear"], "pcg");
-  EXPECT_EQ(three["ip"]["linear"], "schur");
+  EXPECT_EQ(below_3d["ip"]["linear"], "schur");
+  EXPECT_EQ(above_3d["ip"]["linear"], "pcg");
+  // The pcg path's preconditioner drop is the dimension's (solvers/ip/ip_solver.cpp).
+  EXPECT_EQ(above["ip"]["pcg_preconditioner_drop"], 0.01);
+  EXPECT_EQ(above_3d["ip"]["pcg_preconditioner_drop"], 0.1);
 }
 
 }  // namespace

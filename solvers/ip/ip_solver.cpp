@@ -36,14 +36,22 @@ HessianMode hessian_mode(IpHessianModel model) {
 /// Fluid particles from which `linear = "auto"` takes the iterative path: the measured crossover
 /// of schur and pcg on the dam-break scaling states, one thread (docs/performance.md, "Iterative
 /// path"). In 2D, since CG starts at the pressure, pcg is level with schur over 10-step runs at
-/// 9 870 and 11 858 particles, and takes 0.67-0.89 of its time at 14 878 and 0.6 at 20 000. In 3D the pcg path takes more Newton
-/// iterations (14 against 11 over 3 steps) and 60-70 CG iterations per solve, and the Schur
-/// path's later iterations in a step solve on the step's last factorization. Before the pressure
-/// start (8b13b5b) the two were level at 27 648 3D particles and pcg took 0.80 of schur's time
-/// at 39 366 and 0.62 at 59 582; since it, pcg still loses at 9 826 and 18 963 (1.1x, 1.16x)
-/// and wins at 27 648 (0.80): the crossover lies between, not measured more closely yet.
+/// 9 870 and 11 858 particles, and takes 0.67-0.89 of its time at 14 878 and 0.6 at 20 000. In
+/// 3D, with the sparser preconditioner below (2 steps, one thread): schur wins at 5 488
+/// particles (0.79-0.86 s against 0.97 s), the two are level at 9 826 (2.67-2.69 s against
+/// 2.75-2.92 s), and pcg takes 0.68 of schur's time at 13 718 and 0.53 at 18 522.
 constexpr long pcg_crossover_particles_2d = 12000;
-constexpr long pcg_crossover_particles_3d = 30000;
+constexpr long pcg_crossover_particles_3d = 12000;
+
+/// The pcg path's preconditioner drop (AmgPcgSettings::preconditioner_drop) by dimension. A 3D
+/// S has about 270 entries per row, most of them weak: dropping below 0.1 sqrt(a_ii a_jj) took
+/// the 3D scaling state at 27 648 particles from 13.1-14.1 s to 7.5 s over 2 steps (1 610 CG
+/// iterations against 908, each much cheaper), at 9 826 from 3.75 to 2.74 s and at 93 312 from
+/// 42.4-44.0 s to 24.4 s; 0.05, 0.12, 0.2 and 0.3 took 8.8-9.3, 7.5, 8.1 and 8.5 s at 27 648. In 2D (31
+/// entries per row) 0.03 and 0.1 were slower (0.85 and 0.95 s against 0.65 s over 10 steps at
+/// 9 870 particles): docs/performance.md, "The preconditioner's drop in 3D".
+constexpr double pcg_preconditioner_drop_2d = 0.01;
+constexpr double pcg_preconditioner_drop_3d = 0.1;
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
 std::string linear_name(const Scene& scene, long particles) {
@@ -102,6 +110,7 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
 LinearSolveSettings linear_settings(const Scene& scene) {
   LinearSolveSettings settings;
   settings.pcg_row_tolerance = scene.ip.pcg_tolerance * scene.ip.density_tolerance;
+  settings.pcg_preconditioner_drop = scene.dimension == 3 ? pcg_preconditioner_drop_3d : pcg_preconditioner_drop_2d;
   settings.reuse_factorization = scene.ip.reuse_factorization;
   settings.reuse_accuracy = scene.ip.reuse_accuracy;
   settings.reuse_preconditioner = scene.ip.reuse_preconditioner;
@@ -490,6 +499,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
   summary["ip"] = {{"dt", dt_},
                    {"hessian", to_string(settings_.hessian)},
                    {"linear", newton_.linear_solver().name()},
+                   {"pcg_preconditioner_drop", Dim == 3 ? pcg_preconditioner_drop_3d : pcg_preconditioner_drop_2d},
                    {"minimizer", to_string(settings_.minimizer)},
                    {"bulk_model", to_string(settings_.bulk_model)},
                    {"compression_only", settings_.compression_only},
