@@ -16,6 +16,7 @@
 #include "optim/amg_pcg.hpp"
 #include "optim/linear_solver.hpp"
 #include "optim/parallel_runtime.hpp"
+#include "optim/pcg_step.hpp"
 
 namespace ipsph {
 
@@ -131,6 +132,7 @@ void BM_IpPcgSolve(benchmark::State& state) {
   const Eigen::VectorXd b = schur_rhs(system, -f.gradient);
   AmgPcgSettings settings;
   settings.absolute_tolerance = 1e-6 * std::sqrt(static_cast<double>(system.size()));
+  settings.preconditioner_drop = pcg_preconditioner_drop(Dim);  // the pcg path's
   const bool kept = state.range(1) == 2;
   settings.aggressive_levels = kept ? 1 : static_cast<int>(state.range(1));
   settings.reuse_hierarchy = kept;

@@ -37,7 +37,9 @@ struct AmgPcgSettings {
   // of them below 1e-3 of their diagonals (pairs near 2 r_s that share only the edges of two
   // supports): at 0.01 a CG iteration's smoothing and residual run on about 60 % of the entries,
   // for the same CG iterations or one or two more; 3e-2 took 150 CG iterations against 30 (2D,
-  // 10^4 rows), so 0.01 keeps a factor of 3 from that edge (docs/performance.md).
+  // 10^4 rows), so 0.01 keeps a factor of 3 from that edge (docs/performance.md). A 3D S (about
+  // 270 entries per row) takes 0.1: the pcg path sets it by dimension (pcg_preconditioner_drop,
+  // optim/pcg_step.hpp).
   double preconditioner_drop = 0.01;
   // AmgPcgSolver only: keep the hierarchy for the next solve on the same rows, and set up
   // afresh after a solve on a kept one took more than reuse_growth times the CG iterations of

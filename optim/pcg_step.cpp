@@ -143,6 +143,20 @@ struct PcgStep::Restore {
   ~Restore() { run(); }
 };
 
+namespace {
+
+/// The stored entry (row, col) of a compressed column-major matrix, found without inserting
+/// (coeffRef would insert a missing one and move every value the caller points at).
+double& stored_entry(Eigen::SparseMatrix<double>& A, int row, int col) {
+  const int* begin = A.innerIndexPtr() + A.outerIndexPtr()[col];
+  const int* end = A.innerIndexPtr() + A.outerIndexPtr()[col + 1];
+  const int* at = std::lower_bound(begin, end, row);
+  if (at == end || *at != row) throw std::logic_error("PCG step: S has no entry where a switched row couples");
+  return A.valuePtr()[at - A.innerIndexPtr()];
+}
+
+}  // namespace
+
 std::vector<Eigen::SparseVector<double>> PcgStep::switch_rows(const StructuredHessian& h,
                                                               const std::vector<RowActivation>& rows,
                                                               const std::vector<char>& decoupled,
@@ -152,7 +166,8 @@ std::vector<Eigen::SparseVector<double>> PcgStep::switch_rows(const StructuredHe
   // there (identity row, couplings stored as zeros, R_a's and R_a B^-1's rows too), so its
   // column S_lk = R_l B^-1 R_k^T is computed here on S's structure, and its part of the right
   // side and of the back-substitution goes through y_k = B^-1 R_k^T (returned, empty for the
-  // other rows). No entry is inserted: S's structure does not depend on the weights.
+  // other rows). No entry is inserted (stored_entry): S's structure does not depend on the
+  // weights, so every entry a switched row needs is stored, as a zero if it was decoupled.
   std::vector<Eigen::SparseVector<double>> y(rows.size());
   for (size_t a = 0; a < rows.size(); ++a) {
     const RowActivation& r = rows[a];
@@ -160,7 +175,7 @@ std::vector<Eigen::SparseVector<double>> PcgStep::switch_rows(const StructuredHe
     for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(h.rows, r.row); e; ++e)
       shifted[e.index()] -= r.weight * r.offset * e.value();
     if (!decoupled[r.row]) {
-      double& d = whole_.coeffRef(r.row, r.row);
+      double& d = stored_entry(whole_, r.row, r.row);
       restore.set(d, d + 1.0 / r.weight - 1.0 / h.weights[r.row]);
       continue;
     }
@@ -175,7 +190,7 @@ std::vector<Eigen::SparseVector<double>> PcgStep::switch_rows(const StructuredHe
       if (!(h.weights[l] > 0) && !(decoupled[l] && l > r.row)) continue;
       const double value = h.rows.row(l).dot(y[a]);
       restore.set(e.valueRef(), value);
-      restore.set(whole_.coeffRef(r.row, l), value);
+      restore.set(stored_entry(whole_, r.row, l), value);
     }
   }
   return y;
@@ -185,18 +200,17 @@ bool PcgStep::solve_switched(const StructuredHessian& h, const Eigen::VectorXd& 
                              const std::vector<RowActivation>& rows, Eigen::VectorXd& p,
                              LinearSolveTimings& timings) {
   const int m = system_.size();  // unknown k is row k (form_schur_system carries every row)
-  if (rows.empty() || m != h.weights.size() || whole_.rows() != m || previous_.size() != m) return false;
+  if (rows.empty() || m != h.weights.size() || whole_.rows() != m || previous_.size() != m ||
+      !whole_.isCompressed())
+    return false;
   for (const RowActivation& r : rows)
-    if (!(r.weight > h.weights[r.row])) return false;
+    if (r.row < 0 || r.row >= m || !(r.weight > h.weights[r.row])) return false;
   auto start = StopwatchClock::now();
   std::vector<char> decoupled(static_cast<size_t>(m), 0);  // rows on that had weight 0
   for (const RowActivation& r : rows) decoupled[r.row] = h.weights[r.row] > 0 ? 0 : 1;
   Eigen::VectorXd shifted = rhs;
   Restore restore;  // whole_ as the plain solve left it, after the solve (or a throw)
-  const long entries = whole_.nonZeros();
   const std::vector<Eigen::SparseVector<double>> y = switch_rows(h, rows, decoupled, shifted, restore);
-  if (whole_.nonZeros() != entries || !whole_.isCompressed())
-    throw std::logic_error("PCG step: switching rows on changed S's structure");
   Eigen::VectorXd b = schur_rhs(system_, shifted);
   for (size_t a = 0; a < rows.size(); ++a)
     if (decoupled[rows[a].row]) b[rows[a].row] = y[a].dot(shifted);

@@ -3,7 +3,8 @@
 // system of the Schur step (optim/schur_system.hpp), S lambda = R_a B^{-1} rhs, solved by CG
 // preconditioned with BoomerAMG (optim/amg_pcg.hpp), then p = B^{-1} (rhs - R_a^T lambda).
 //
-// Inexact Newton: CG stops at |r|_2 <= row_tolerance sqrt(m), an RMS residual per active row.
+// Inexact Newton: CG stops at |r|_2 <= row_tolerance sqrt(m), an RMS residual per row with a
+// weight (m counts those; the identity rows of weight 0 have no residual of their own).
 // A row of R is dJ_i/dx, so the residual is an error in the predicted volume ratio of the
 // step: the IP solver ties row_tolerance to the density tolerance (docs/scenes.md).
 // Start: the point closest to the solution in S's norm in the span of -sigma (the row slopes of
@@ -21,6 +22,16 @@
 #include "optim/schur_system.hpp"
 
 namespace ipsph {
+
+/// The preconditioner drop (AmgPcgSettings::preconditioner_drop) for S of a `dimension`-D
+/// particle system, as measured on the dam-break scaling states (one thread). A 3D S has about
+/// 270 entries per row, most of them weak: dropping below 0.1 sqrt(a_ii a_jj) took the 3D state
+/// at 27 648 particles from 13.1-14.1 s to 7.5 s over 2 steps (1 610 CG iterations against 908,
+/// each much cheaper) and at 9 826 from 3.75 to 2.74 s; 0.05, 0.12, 0.2 and 0.3 took 8.8-9.3,
+/// 7.5, 8.1 and 8.5 s at 27 648. In 2D (31 entries per row) 0.03 and 0.1 were slower (0.85 and
+/// 0.95 s against 0.65 s over 10 steps at 9 870 particles). docs/performance.md, "The
+/// preconditioner's drop in 3D".
+inline double pcg_preconditioner_drop(int dimension) { return dimension == 3 ? 0.1 : 0.01; }
 
 class PcgStep : public NewtonStepSolver {
  public:

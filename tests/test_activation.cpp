@@ -127,7 +127,14 @@ TYPED_TEST(RowActivationTest, TheWoodburyStepSolvesTheSwitchedOnSystem) {
     for (size_t j = i + 1; j < zeros.size() && first < 0; ++j)
       if (couple(zeros[i], zeros[j])) first = zeros[i], second = zeros[j];
   ASSERT_GE(first, 0) << "no two rows of weight 0 couple";
-  const int extra = *std::find_if(zeros.begin(), zeros.end(), [&](int k) { return k != first && k != second; });
+  // `extra` couples to a row with a weight, so that left coupled in S it would change the step.
+  const auto couples_to_weighted = [&](int k) {
+    return std::any_of(positives.begin(), positives.end(), [&](int l) { return couple(k, l); });
+  };
+  const auto found = std::find_if(zeros.begin(), zeros.end(),
+                                  [&](int k) { return k != first && k != second && couples_to_weighted(k); });
+  ASSERT_NE(found, zeros.end()) << "no other row of weight 0 couples to a row with a weight";
+  const int extra = *found;
   std::vector<int> chosen{first, second};
   for (size_t i = 0; i < positives.size() && i < 4; ++i) chosen.push_back(positives[i]);
   std::vector<RowActivation> rows;

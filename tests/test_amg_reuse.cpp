@@ -287,8 +287,8 @@ TEST(AmgReuse, ThePcgPathKeepsItsHierarchyAcrossIterationsAndSteps) {
             b.at("newton_iterations_total").get<long>() + b.at("timing").at("switched_solves").get<long>());
   EXPECT_EQ(a.at("timing").at("cg_unconverged_solves"), 0);
   // The same steps to CG's tolerance: Newton's count, and the compression of the direct path's
-  // steps. CG stops at |r|_2 <= t sqrt(m) (t = pcg_tolerance x density_tolerance, m >= the
-  // particles), and a step's last solve leaves an error in the volume ratios R dp of about r,
+  // steps. CG stops at |r|_2 <= t sqrt(m) (t = pcg_tolerance x density_tolerance, m the rows
+  // with a weight), and a step's last solve leaves an error in the volume ratios R dp of about r,
   // so, as a rule of thumb (one solve's bound, not a proof over the run's Newton iterations),
   // the largest compression exceeds the direct path's by at most t sqrt(N): 8.5e-5 here, where
   // the direct path's is 8.4e-5 and the pcg runs' 2.2e-5 and 5.0e-5 (CG stops just inside its

@@ -162,9 +162,10 @@ TEST(RunLinearSolve, ThePcgPathSwitchesRowsOnAsTheDirectPathDoes) {
   EXPECT_NEAR(directions_pcg, directions_schur, 0.25 * directions_schur);
   EXPECT_EQ(pcg.summary["activations"]["fallbacks"], 0);
   // One CG solve per round of rows switched on: at most 3 rounds (ActivationSettings) for each
-  // direction that named rows, switched on or fallen back.
+  // Newton direction.
   EXPECT_LE(pcg.summary["timing"]["switched_solves"].get<double>(),
-            3 * (directions_pcg + pcg.summary["activations"]["fallbacks"].get<double>()));
+            3 * pcg.summary["newton_iterations_total"].get<double>());
+  EXPECT_GT(pcg.summary["timing"]["switched_solves"].get<double>(), 0);
   const double its_schur = schur.summary["newton_iterations_total"].get<double>();
   const double its_pcg = pcg.summary["newton_iterations_total"].get<double>();
   EXPECT_NEAR(its_pcg, its_schur, 0.05 * its_schur);

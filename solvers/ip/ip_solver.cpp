@@ -12,6 +12,7 @@
 
 #include "energy/viscosity_energy.hpp"
 #include "optim/lbfgs_nlopt.hpp"
+#include "optim/pcg_step.hpp"
 #include "optim/projected_newton.hpp"
 #include "optim/stopwatch.hpp"
 #include "solvers/ip/energy_check.hpp"
@@ -42,16 +43,6 @@ HessianMode hessian_mode(IpHessianModel model) {
 /// 2.75-2.92 s), and pcg takes 0.68 of schur's time at 13 718 and 0.53 at 18 522.
 constexpr long pcg_crossover_particles_2d = 12000;
 constexpr long pcg_crossover_particles_3d = 12000;
-
-/// The pcg path's preconditioner drop (AmgPcgSettings::preconditioner_drop) by dimension. A 3D
-/// S has about 270 entries per row, most of them weak: dropping below 0.1 sqrt(a_ii a_jj) took
-/// the 3D scaling state at 27 648 particles from 13.1-14.1 s to 7.5 s over 2 steps (1 610 CG
-/// iterations against 908, each much cheaper), at 9 826 from 3.75 to 2.74 s and at 93 312 from
-/// 42.4-44.0 s to 24.4 s; 0.05, 0.12, 0.2 and 0.3 took 8.8-9.3, 7.5, 8.1 and 8.5 s at 27 648. In 2D (31
-/// entries per row) 0.03 and 0.1 were slower (0.85 and 0.95 s against 0.65 s over 10 steps at
-/// 9 870 particles): docs/performance.md, "The preconditioner's drop in 3D".
-constexpr double pcg_preconditioner_drop_2d = 0.01;
-constexpr double pcg_preconditioner_drop_3d = 0.1;
 
 /// The Schur paths need the Gauss-Newton structure; the projected model has pair blocks.
 std::string linear_name(const Scene& scene, long particles) {
@@ -110,7 +101,7 @@ void add_presolve(NewtonReport& report, const NewtonReport& pre) {
 LinearSolveSettings linear_settings(const Scene& scene) {
   LinearSolveSettings settings;
   settings.pcg_row_tolerance = scene.ip.pcg_tolerance * scene.ip.density_tolerance;
-  settings.pcg_preconditioner_drop = scene.dimension == 3 ? pcg_preconditioner_drop_3d : pcg_preconditioner_drop_2d;
+  settings.pcg_preconditioner_drop = pcg_preconditioner_drop(scene.dimension);
   settings.reuse_factorization = scene.ip.reuse_factorization;
   settings.reuse_accuracy = scene.ip.reuse_accuracy;
   settings.reuse_preconditioner = scene.ip.reuse_preconditioner;
@@ -499,7 +490,6 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
   summary["ip"] = {{"dt", dt_},
                    {"hessian", to_string(settings_.hessian)},
                    {"linear", newton_.linear_solver().name()},
-                   {"pcg_preconditioner_drop", Dim == 3 ? pcg_preconditioner_drop_3d : pcg_preconditioner_drop_2d},
                    {"minimizer", to_string(settings_.minimizer)},
                    {"bulk_model", to_string(settings_.bulk_model)},
                    {"compression_only", settings_.compression_only},
@@ -520,6 +510,8 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"model_row_weight", settings_.model_row_weight},
                    {"monotone_row_weight", settings_.monotone_row_weight},
                    {"barrier_distance", potential_.barrier_distance()}};
+  if (newton_.linear_solver().name() == to_string(IpLinearSolve::pcg))
+    summary["ip"]["pcg_preconditioner_drop"] = pcg_preconditioner_drop(Dim);
 }
 
 }  // namespace
