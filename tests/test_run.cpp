@@ -4,6 +4,9 @@
 
 #include <dlfcn.h>
 
+#include <filesystem>
+#include <string>
+
 #include "app/compare.hpp"
 #include "app/run.hpp"
 #include "app/vtu.hpp"
@@ -96,20 +99,27 @@ namespace {
 // real water: at its default tolerance Newton takes the iterations it takes with CHOLMOD
 // (within 5 %) and the particles end where they do with CHOLMOD (to a small fraction of a
 // spacing), over the first 20 steps of the dam break; and the run reports its CG iterations.
+/// The real-water dam break at h = 1 ms, one thread, to `end_time` (one output at its end, frames
+/// or not) on the linear path `linear`, into folder/linear.
+RunOutcome water_dam_break(const std::filesystem::path& folder, const std::string& linear, double end_time,
+                           bool frames) {
+  RunOptions options;
+  options.scene_path = "scenes/dam_break_2d.json";
+  options.solver = "ip";
+  options.out_dir = (folder / linear).string();
+  options.dt = 0.001;
+  options.end_time = end_time;
+  options.threads = 1;
+  options.quiet = true;
+  options.write_frames = frames;
+  options.overrides = {"fluid.bulk_modulus=2.2e9", "output_interval=" + std::to_string(end_time),
+                       "solvers.ip.linear=" + linear};
+  return run_scene(options);
+}
+
 TEST(RunLinearSolve, PcgFollowsTheCholmodRunOnTheWaterDamBreak) {
   testing_support::TempFolder folder;
-  auto run = [&](const std::string& linear) {
-    RunOptions options;
-    options.scene_path = "scenes/dam_break_2d.json";
-    options.solver = "ip";
-    options.out_dir = (folder.path() / linear).string();
-    options.dt = 0.001;
-    options.end_time = 0.02;
-    options.threads = 1;
-    options.quiet = true;
-    options.overrides = {"fluid.bulk_modulus=2.2e9", "output_interval=0.02", "solvers.ip.linear=" + linear};
-    return run_scene(options);
-  };
+  auto run = [&](const std::string& linear) { return water_dam_break(folder.path(), linear, 0.02, true); };
   // 800 particles: "auto" (the default) takes the direct path.
   const RunOutcome schur = run("auto");
   const RunOutcome pcg = run("pcg");
@@ -138,19 +148,7 @@ TEST(RunLinearSolve, PcgFollowsTheCholmodRunOnTheWaterDamBreak) {
 // "Rows switched on, on the pcg path").
 TEST(RunLinearSolve, ThePcgPathSwitchesRowsOnAsTheDirectPathDoes) {
   testing_support::TempFolder folder;
-  auto run = [&](const std::string& linear) {
-    RunOptions options;
-    options.scene_path = "scenes/dam_break_2d.json";
-    options.solver = "ip";
-    options.out_dir = (folder.path() / linear).string();
-    options.dt = 0.001;
-    options.end_time = 0.12;
-    options.threads = 1;
-    options.quiet = true;
-    options.write_frames = false;
-    options.overrides = {"fluid.bulk_modulus=2.2e9", "output_interval=0.12", "solvers.ip.linear=" + linear};
-    return run_scene(options);
-  };
+  auto run = [&](const std::string& linear) { return water_dam_break(folder.path(), linear, 0.12, false); };
   const RunOutcome schur = run("schur");
   const RunOutcome pcg = run("pcg");
   ASSERT_EQ(schur.exit_code, exit_ok) << schur.summary["message"];
