@@ -351,7 +351,7 @@ void BulkEnergy<Dim>::add_rows(const ParticleState<Dim>& state, double weight,
     if (rho > 0) slopes[r] = weight * state.boundary().volume[b] * settings_.bulk_modulus * strain(rho, rho0);
   }
   append_rows(hessian,
-              patterned && settings_.pattern_skin > 0
+              patterned && pattern_keeps_pairs()
                   ? volume_ratio_rows(state, particles, pattern_.fluid, samples, pattern_.sample_fluid)
                         : volume_ratio_rows(state, particles, samples),
               std::move(w), std::move(owners), std::move(slopes));
@@ -390,7 +390,7 @@ bool BulkEnergy<Dim>::pattern_covers(const ParticleState<Dim>& state, const Acti
   const std::vector<int> sample_row = row_of(pattern_.samples, state.boundary().size());
   for (int b : active.samples)
     if (sample_row[b] < 0) return false;
-  if (!(settings_.pattern_skin > 0)) return true;  // rows only (pattern_rows): its pairs are the lists'
+  if (!pattern_keeps_pairs()) return true;  // rows only: its pairs are the lists'
   for (size_t r = 0; r < pattern_.particles.size(); ++r)
     if (!includes(columns_of(pattern_.fluid, static_cast<int>(r)),
                   columns_of(state.fluid_neighbors, pattern_.particles[r])))
@@ -406,7 +406,7 @@ template <int Dim>
 void BulkEnergy<Dim>::grow_pattern(const ParticleState<Dim>& state, const ActiveRows& active) {
   const double rho0 = state.world().rest_density;
   const double limit = 1.0 + settings_.active_margin + settings_.pattern_margin;
-  const bool pairs = settings_.pattern_skin > 0;  // else rows only (pattern_rows)
+  const bool pairs = pattern_keeps_pairs();
   NeighborList padded, padded_samples;
   if (pairs)
     state.lists_within(state.world().support_radius() * (1.0 + settings_.pattern_skin), padded, padded_samples);
@@ -457,7 +457,7 @@ template <int Dim>
 void BulkEnergy<Dim>::add_hessian(const ParticleState<Dim>& state, double weight,
                                   HessianMode mode, StructuredHessian& hessian) {
   const ActiveRows active = active_rows(state, mode);
-  if ((settings_.pattern_rows || settings_.pattern_skin > 0) && !pattern_covers(state, active))
+  if ((settings_.pattern_rows || pattern_keeps_pairs()) && !pattern_covers(state, active))
     grow_pattern(state, active);
   first_row_ = static_cast<int>(hessian.rows.rows());
   add_rows(state, weight, active, hessian);

@@ -137,6 +137,9 @@ class BulkEnergy : public EnergyTerm<Dim> {
   /// The same for the samples (empty when samples carry no energy; 0 without fluid nearby).
   std::vector<double> sample_slopes(const ParticleState<Dim>& state, double weight) const;
 
+  /// The pattern keeps pairs of its own (pattern_skin > 0); else, with pattern_rows, its rows
+  /// only, each with the state's own lists.
+  bool pattern_keeps_pairs() const { return settings_.pattern_skin > 0; }
   /// The rows of the step's pattern (pattern_rows or pattern_skin > 0), in the Hessian's order:
   /// particles, then samples, each ascending, with their columns (none with pattern_skin 0).
   struct RowPattern {
