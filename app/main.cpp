@@ -68,6 +68,16 @@ int choose_threads(int requested, const ipsph::SizeEstimate* size = nullptr) {
   return threads;
 }
 
+/// The IP solver's steps taken again as halves after their Newton solve hit the cap
+/// (solvers.ip.step_cuts), said on the terminal as in summary.json.
+void print_halved_steps(const nlohmann::json& s) {
+  if (!s.contains("halved_steps") || s["halved_steps"].value("steps", 0L) == 0) return;
+  const nlohmann::json& h = s["halved_steps"];
+  std::printf("note: %ld Newton solves hit the iteration cap and were taken again as two halves "
+              "(%ld iterations discarded, shortest step %g s)\n",
+              h.value("steps", 0L), h.value("discarded_iterations", 0L), h.value("shortest_dt", 0.0));
+}
+
 int run_command(ipsph::RunOptions options, const ipsph::SizeLimits& limits) {
   // A resumed run's scene and options are the checkpoint's, checked when it was started.
   if (!options.resume) check_input(options.scene_path, options.overrides, options.out_dir, limits);
@@ -85,6 +95,7 @@ int run_command(ipsph::RunOptions options, const ipsph::SizeLimits& limits) {
     if (s.contains("metrics")) std::printf("metrics: %s\n", s["metrics"].dump().c_str());
     if (!s.value("message", std::string()).empty())
       std::printf("message: %s\n", s["message"].get<std::string>().c_str());
+    print_halved_steps(s);
     std::printf("results: %s\n", (std::filesystem::path(options.out_dir) / "summary.json").c_str());
   } else if (outcome.exit_code != ipsph::exit_ok) {
     // Quiet or not, a run that did not finish says why on the terminal.

@@ -155,6 +155,9 @@ struct IpSettings {
   double density_tolerance = 1e-3;   // eps_rho: the step changes no density by more than this
   int max_iterations = 100;
   OnIterationCap on_max_iterations = OnIterationCap::continue_run;
+  // A step whose Newton solve ends at the cap is taken again as two halves, nested up to this
+  // many times (0: never; the step then ends at the cap as on_max_iterations says).
+  int step_cuts = 2;
   double barrier_distance = 0;   // d_hat, m (0: spacing / 2)
   double barrier_stiffness = 0;  // kappa_b (0: mass / h^2)
   double max_displacement = 0;   // cap on |v| h / r_s (0: none) -> reduces the step

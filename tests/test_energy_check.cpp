@@ -70,8 +70,11 @@ TEST(EnergyCheck, FailsWhenNewtonIsStoppedEarlyOnPurpose) {
   // minimizer along Newton's direction, and then every step passes (worst margin +0.70
   // tolerances, measured). Without switching rows on along the step as well: with it, the one
   // iteration lands on the compressed set of the step's end and every step passes (+0.16).
-  const nlohmann::json s = run_sloshing("one_iteration", {"solvers.ip.max_iterations=1", "solvers.ip.curvature_step=false",
-                                                          "solvers.ip.predict_activations=false"});
+  // And without taking a capped step again as halves (solvers.ip.step_cuts): one iteration on
+  // quarter steps passes the inequality in every step (worst margin +0.09 tolerances, measured).
+  const nlohmann::json s =
+      run_sloshing("one_iteration", {"solvers.ip.max_iterations=1", "solvers.ip.curvature_step=false",
+                                     "solvers.ip.predict_activations=false", "solvers.ip.step_cuts=0"});
   const nlohmann::json& e = s["energy_check"];
   EXPECT_GT(e.value("violations", 0L), 0);
   ASSERT_TRUE(e["worst_margin_over_tolerance"].is_number());

@@ -168,6 +168,9 @@ TEST(SceneParser, WrongType) {
       "wrong_type_iterations", [](json& d) { d["solvers"]["ip"]["max_iterations"] = "many"; },
       "solvers.ip.max_iterations", "a positive integer");
   expect_field_error(
+      "negative_step_cuts", [](json& d) { d["solvers"]["ip"]["step_cuts"] = -1; }, "solvers.ip.step_cuts",
+      "a non-negative integer");
+  expect_field_error(
       "wrong_type_reversal", [](json& d) { d["solvers"]["ip"]["reversal_step"] = "yes"; },
       "solvers.ip.reversal_step", "true or false");
   expect_field_error(

@@ -18,6 +18,7 @@
 #include "solvers/ip/energy_check.hpp"
 #include "solvers/ip/ip_stats.hpp"
 #include "solvers/ip/potential_problem.hpp"
+#include "solvers/ip/step_halves.hpp"
 #include "sph/density.hpp"
 
 namespace ipsph {
@@ -170,63 +171,7 @@ class IpSolver : public Solver<Dim> {
     return dt;
   }
 
-  StepResult step(double t, double dt) override {
-    FluidParticles<Dim>& fluid = world_.fluid;
-    const Points<Dim> x_old = fluid.position, v_old = fluid.velocity;
-    StepResult r;
-    NewtonReport report;
-    StepEnergy energy;
-    bool curvature = false;  // this step's line search starts at the probed parabola's minimizer
-    try {
-      if (fluid.id != ordered_ids_) {
-        // The rows' owners are particle indices: renumbered particles make the ordering stale.
-        newton_.linear_solver().forget_ordering();
-        ordered_ids_ = fluid.id;
-      }
-      const Points<Dim> velocity = viscous_velocity(x_old, dt);
-      potential_.begin_step(x_old, velocity, dt, t + dt);
-      problem_.begin_step();
-      step_time_ = t;
-      const double psi_start = potential_.potential_energy(x_old);
-      Eigen::VectorXd x = start_point(x_old, velocity, dt);
-      NewtonReport presolve;
-      if (linearized_) {
-        // The hybrid's linearized presolve follows the linearized model's rule: halving
-        // unless the scene asks for the curvature step in every step.
-        newton_.settings().curvature_step = settings_.curvature_step == IpCurvatureStep::on;
-        presolve = hybrid_start(x_old, velocity, t, dt, x);
-      }
-      curvature = curvature_step_for(x_old, dt);
-      newton_.settings().curvature_step = curvature;
-      report = minimize(x, t, r);
-      add_presolve(report, presolve);
-      fluid.position = as_points<Dim>(x);
-      fluid.velocity = (fluid.position - x_old) / dt;
-      energy = step_energy<Dim>(fluid.mass, psi_start, potential_.potential_energy(fluid.position),
-                                v_old, velocity, fluid.velocity, velocity_bound(dt));
-    } catch (const std::exception& e) {
-      r.failed = true;
-      r.finite = fluid.position.allFinite();
-      r.message = std::string("Newton solve failed at t = ") + std::to_string(t) + ": " + e.what();
-      // The step's row still gets written: unknown figures as NaN.
-      const double unknown = std::numeric_limits<double>::quiet_NaN();
-      r.max_density_error = r.mean_density_error = r.max_speed = unknown;
-      r.extra.assign(extra_columns().size(), unknown);
-      return r;
-    }
-    stats_.add(report);
-    if (curvature) ++stats_.curvature_step_steps;
-    stats_.add(energy);
-    stats_.min_boundary_distance =
-        std::min(stats_.min_boundary_distance, potential_.min_boundary_distance(fluid.position));
-    const ParticleState<Dim>& state = potential_.state_at(fluid.position);
-    density_error(state.density, world_.rest_density, r.max_density_error, r.mean_density_error);
-    update_pressure(state, report, dt);
-    finish(r, report, t, dt);
-    r.extra.push_back(energy.margin);
-    r.extra.push_back(energy.total_change);
-    return r;
-  }
+  StepResult step(double t, double dt) override { return step_or_halves(t, dt, 0); }
 
   void fields(std::vector<double>& density, std::vector<double>& pressure) override {
     const ParticleState<Dim>& state = potential_.state_at(world_.fluid.position);
@@ -240,10 +185,7 @@ class IpSolver : public Solver<Dim> {
     }
   }
 
-  std::vector<std::string> extra_columns() const override {
-    return {"newton_iterations", "final_step_velocity", "line_search_backtracks", "iteration_cap_hit", "cfl",
-            "energy_margin", "total_energy_change"};
-  }
+  std::vector<std::string> extra_columns() const override { return ip_column_names(); }
 
   void add_summary(nlohmann::json& summary) const override;
 
@@ -287,6 +229,99 @@ class IpSolver : public Solver<Dim> {
   }
 
  private:
+  /// One Newton solve of a step and what it found, before anything is counted.
+  struct Attempt {
+    StepResult r;
+    NewtonReport report;
+    StepEnergy energy;
+    bool curvature = false;  // the line search started at the probed parabola's minimizer
+    bool threw = false;      // the solve raised: r says why, nothing else is known
+  };
+
+  /// The step from t, or, where its Newton solve ends at the iteration cap and
+  /// solvers.ip.step_cuts allows another level, the same step taken again from its start as
+  /// two halves (each of which may be halved in turn). The discarded solve's iterations stay in
+  /// the counts and in the step's row: they were spent (docs/solver.md, "Steps taken again as
+  /// halves").
+  StepResult step_or_halves(double t, double dt, int depth) {
+    FluidParticles<Dim>& fluid = world_.fluid;
+    const Points<Dim> x_old = fluid.position, v_old = fluid.velocity;
+    Attempt a = attempt(t, dt);
+    if (a.threw || a.r.failed || !a.report.hit_cap || depth >= settings_.step_cuts) return accept(a, t, dt);
+    fluid.position = x_old;
+    fluid.velocity = v_old;
+    stats_.discard(a.report, 0.5 * dt);
+    const double its = a.report.iterations, backtracks = static_cast<double>(a.report.backtracks);
+    const StepResult first = step_or_halves(t, 0.5 * dt, depth + 1);
+    if (first.failed) return with_discarded_work(first, its, backtracks);
+    return with_discarded_work(joined_halves(first, step_or_halves(t + 0.5 * dt, 0.5 * dt, depth + 1)), its,
+                               backtracks);
+  }
+
+  /// The viscosity solve and the Newton solve of one step from the world's state; the world
+  /// holds the solve's result afterwards.
+  Attempt attempt(double t, double dt) {
+    FluidParticles<Dim>& fluid = world_.fluid;
+    const Points<Dim> x_old = fluid.position, v_old = fluid.velocity;
+    Attempt a;
+    try {
+      if (fluid.id != ordered_ids_) {
+        // The rows' owners are particle indices: renumbered particles make the ordering stale.
+        newton_.linear_solver().forget_ordering();
+        ordered_ids_ = fluid.id;
+      }
+      const Points<Dim> velocity = viscous_velocity(x_old, dt);
+      potential_.begin_step(x_old, velocity, dt, t + dt);
+      problem_.begin_step();
+      step_time_ = t;
+      const double psi_start = potential_.potential_energy(x_old);
+      Eigen::VectorXd x = start_point(x_old, velocity, dt);
+      NewtonReport presolve;
+      if (linearized_) {
+        // The hybrid's linearized presolve follows the linearized model's rule: halving
+        // unless the scene asks for the curvature step in every step.
+        newton_.settings().curvature_step = settings_.curvature_step == IpCurvatureStep::on;
+        presolve = hybrid_start(x_old, velocity, t, dt, x);
+      }
+      a.curvature = curvature_step_for(x_old, dt);
+      newton_.settings().curvature_step = a.curvature;
+      a.report = minimize(x, t, a.r);
+      add_presolve(a.report, presolve);
+      fluid.position = as_points<Dim>(x);
+      fluid.velocity = (fluid.position - x_old) / dt;
+      a.energy = step_energy<Dim>(fluid.mass, psi_start, potential_.potential_energy(fluid.position), v_old,
+                                  velocity, fluid.velocity, velocity_bound(dt));
+    } catch (const std::exception& e) {
+      a.threw = true;
+      a.r.failed = true;
+      a.r.finite = fluid.position.allFinite();
+      a.r.message = std::string("Newton solve failed at t = ") + std::to_string(t) + ": " + e.what();
+      // The step's row still gets written: unknown figures as NaN.
+      const double unknown = std::numeric_limits<double>::quiet_NaN();
+      a.r.max_density_error = a.r.mean_density_error = a.r.max_speed = unknown;
+      a.r.extra.assign(extra_columns().size(), unknown);
+    }
+    return a;
+  }
+
+  /// Counts an accepted solve and writes the step's row.
+  StepResult accept(Attempt& a, double t, double dt) {
+    if (a.threw) return a.r;
+    FluidParticles<Dim>& fluid = world_.fluid;
+    stats_.add(a.report);
+    if (a.curvature) ++stats_.curvature_step_steps;
+    stats_.add(a.energy);
+    stats_.min_boundary_distance =
+        std::min(stats_.min_boundary_distance, potential_.min_boundary_distance(fluid.position));
+    const ParticleState<Dim>& state = potential_.state_at(fluid.position);
+    density_error(state.density, world_.rest_density, a.r.max_density_error, a.r.mean_density_error);
+    update_pressure(state, a.report, dt);
+    finish(a.r, a.report, t, dt);
+    a.r.extra.push_back(a.energy.margin);
+    a.r.extra.push_back(a.energy.total_change);
+    a.r.extra.push_back(1.0);  // substeps
+    return a.r;
+  }
   /// v^n after the split implicit viscosity solve (v^n itself without viscosity).
   Points<Dim> viscous_velocity(const Points<Dim>& x_old, double dt) {
     Points<Dim> velocity = world_.fluid.velocity;
@@ -497,6 +532,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"characteristic_speed", characteristic_speed_},
                    {"density_tolerance", settings_.density_tolerance},
                    {"max_iterations", settings_.max_iterations},
+                   {"step_cuts", settings_.step_cuts},
                    {"curvature_step", settings_.curvature_step == IpCurvatureStep::automatic
                                           ? nlohmann::json("auto")
                                           : nlohmann::json(settings_.curvature_step == IpCurvatureStep::on)},

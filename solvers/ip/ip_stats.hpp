@@ -28,7 +28,11 @@ struct IpStats {
   // Newton directions solved again with bulk rows switched on, those rows, and directions
   // whose switched-on step did not descend (NewtonSettings::predict_activations).
   long activated_directions = 0, activated_rows = 0, activation_fallbacks = 0;
-  int cap_hits = 0;
+  int cap_hits = 0;  // accepted solves that ended at the cap
+  // Solves discarded at the cap and taken again as two halves (solvers.ip.step_cuts), their
+  // iterations (also in iterations_total: they were spent) and the shortest half taken.
+  long halved_steps = 0, discarded_iterations = 0;
+  double shortest_half = std::numeric_limits<double>::infinity();
   int analyses = 0, orderings = 0, carried_orderings = 0, nested_dissection_orderings = 0;
   long presolve_iterations = 0;  // hybrid bulk model: Newton iterations on the linearized model
   int presolve_fallbacks = 0;    // ... steps whose linearized solution the nonlinear E rejected
@@ -97,6 +101,17 @@ struct IpStats {
     switched_cg_iterations += report.linear.switched_cg_iterations;
   }
 
+  /// A solve that ended at the cap and is taken again as two halves of length `half`: its work
+  /// counts, the solve itself does not (neither as a step nor as a cap hit).
+  void discard(const NewtonReport& report, double half) {
+    add(report);
+    --steps;
+    if (report.hit_cap) --cap_hits;
+    ++halved_steps;
+    discarded_iterations += report.iterations;
+    shortest_half = std::min(shortest_half, half);
+  }
+
   /// A double as text that std::stod reads back exactly, infinities included.
   static std::string exact_text(double v) {
     char text[32];
@@ -118,6 +133,8 @@ struct IpStats {
         {"line_search_failures", line_search_failures},
         {"activations", {activated_directions, activated_rows, activation_fallbacks}},
         {"cap_hits", cap_hits},
+        {"halved", {halved_steps, discarded_iterations}},
+        {"shortest_half", exact_text(shortest_half)},
         {"analyses", analyses},
         {"orderings", {orderings, carried_orderings, nested_dissection_orderings}},
         {"presolve", {presolve_iterations, presolve_fallbacks}},
@@ -149,6 +166,9 @@ struct IpStats {
     const std::vector<long> a = j.value("activations", std::vector<long>{0, 0, 0});  // absent in older checkpoints
     activated_directions = a.at(0), activated_rows = a.at(1), activation_fallbacks = a.at(2);
     cap_hits = j.at("cap_hits");
+    const std::vector<long> halved = j.value("halved", std::vector<long>{0, 0});  // absent in older checkpoints
+    halved_steps = halved.at(0), discarded_iterations = halved.at(1);
+    shortest_half = std::stod(j.value("shortest_half", std::string("inf")));
     analyses = j.at("analyses");
     // Absent in older checkpoints, and without its third count before METIS orderings.
     const std::vector<int> o = j.value("orderings", std::vector<int>{0, 0});
@@ -194,6 +214,10 @@ struct IpStats {
                               {"rows", activated_rows},
                               {"fallbacks", activation_fallbacks}};
     summary["iteration_cap_hits"] = cap_hits;
+    summary["halved_steps"] = {{"steps", halved_steps},
+                               {"discarded_iterations", discarded_iterations},
+                               {"shortest_dt", std::isfinite(shortest_half) ? nlohmann::json(shortest_half)
+                                                                           : nlohmann::json(nullptr)}};
     summary["min_boundary_distance"] =
         std::isfinite(min_boundary_distance) ? nlohmann::json(min_boundary_distance) : nlohmann::json(nullptr);
     summary["symbolic_analyses"] = analyses;
