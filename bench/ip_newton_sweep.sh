@@ -16,8 +16,8 @@ mkdir -p "$out"
 [ -x build/ipsph ] || { cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null && cmake --build build -j2 --target ipsph >/dev/null; }
 table="$out/newton_sweep.md"
 {
-  echo "| bulk model | Hessian model | line search | h (ms) | status | CFL v_max h / r_s (max) | Newton its/step mean | max | cap hits | backtracks | max compression | front RMS (a) | wall (s) | s per iteration (ms) |"
-  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+  echo "| bulk model | Hessian model | line search | h (ms) | status | CFL v_max h / r_s (max) | Newton its/step mean | max | cap hits | backtracks | max compression | front RMS (a) | wall (s) | s per iteration (ms) | halved steps (discarded its) |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 } > "$table"
 for bulk in ${IPSPH_SWEEP_BULK:-nonlinear linearized hybrid}; do
  for model in ${IPSPH_SWEEP_MODELS:-gauss_newton lumped projected}; do
@@ -37,7 +37,7 @@ import csv, json, os, sys
 run, model, dt, bulk, log, search = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4], sys.argv[5], sys.argv[6]
 if not os.path.exists(f"{run}/summary.json"):
     why = open(log).read().strip().splitlines()
-    print(f"| {bulk} | {model} | {search} | {dt*1e3:g} | not run: {why[-1] if why else '?'} |" + " |" * 9)
+    print(f"| {bulk} | {model} | {search} | {dt*1e3:g} | not run: {why[-1] if why else '?'} |" + " |" * 10)
     sys.exit(0)
 s = json.load(open(f"{run}/summary.json"))
 rows = list(csv.DictReader(open(f"{run}/steps.csv")))
@@ -45,9 +45,11 @@ cfl = max(float(r["cfl"]) for r in rows) if rows else float("nan")
 its = s.get("newton_iterations_total", 0)
 per = 1e3 * s["wall_time_s"] / its if its else float("nan")
 front = s.get("metrics", {}).get("front_rms_error")
+halved = s.get("halved_steps", {})
 print(f"| {bulk} | {model} | {search} | {dt*1e3:g} | {s.get('status')} | {cfl:.2f} | {s.get('newton_iterations_mean', 0):.2f} | {s.get('newton_iterations_max', 0)} | "
       f"{s.get('iteration_cap_hits', 0)} | {s.get('line_search_backtracks', 0)} | {s.get('max_density_error', 0):.1e} | "
-      f"{front if front is None else round(front, 3)} | {s['wall_time_s']:.1f} | {per:.2f} |")
+      f"{front if front is None else round(front, 3)} | {s['wall_time_s']:.1f} | {per:.2f} | "
+      f"{halved.get('steps', 0)} ({halved.get('discarded_iterations', 0)}) |")
 PY
   done
  done

@@ -146,7 +146,7 @@ class IpSolver : public Solver<Dim> {
     if (settings_.trace_newton) {
       problem_.set_tracing(true);
       newton_.settings().on_iteration = [this](const NewtonIteration& it) {
-        trace_.push_back({stats_.steps + 1, step_time_, potential_.dt(), it, problem_.last_change()});
+        trace_.push_back({stats_.steps, step_time_, potential_.dt(), it, problem_.last_change()});
       };
     }
     if (settings_.bulk_model == IpBulkModel::hybrid) {
@@ -171,7 +171,10 @@ class IpSolver : public Solver<Dim> {
     return dt;
   }
 
-  StepResult step(double t, double dt) override { return step_or_halves(t, dt, 0); }
+  StepResult step(double t, double dt) override {
+    ++stats_.steps;
+    return step_or_halves(t, dt, 0);
+  }
 
   void fields(std::vector<double>& density, std::vector<double>& pressure) override {
     const ParticleState<Dim>& state = potential_.state_at(world_.fluid.position);

@@ -16,7 +16,8 @@
 namespace ipsph {
 
 struct IpStats {
-  long steps = 0;
+  long steps = 0;   // steps asked for (IpSolver::step)
+  long solves = 0;  // accepted Newton solves: one per step, more where steps were halved
   long iterations_total = 0;
   int iterations_max = 0;
   long backtracks = 0;
@@ -66,9 +67,9 @@ struct IpStats {
     max_total_energy_increase = std::max(max_total_energy_increase, e.total_change);
   }
 
-  /// Adds one step's minimizer report.
+  /// Adds an accepted Newton solve's report (a step's, or a half's).
   void add(const NewtonReport& report) {
-    ++steps;
+    ++solves;
     iterations_total += report.iterations;
     iterations_max = std::max(iterations_max, report.iterations);
     backtracks += report.backtracks;
@@ -105,7 +106,7 @@ struct IpStats {
   /// counts, the solve itself does not (neither as a step nor as a cap hit).
   void discard(const NewtonReport& report, double half) {
     add(report);
-    --steps;
+    --solves;
     if (report.hit_cap) --cap_hits;
     ++halved_steps;
     discarded_iterations += report.iterations;
@@ -123,6 +124,7 @@ struct IpStats {
   nlohmann::json to_json() const {
     return {
         {"steps", steps},
+        {"solves", solves},
         {"iterations_total", iterations_total},
         {"iterations_max", iterations_max},
         {"backtracks", backtracks},
@@ -155,6 +157,7 @@ struct IpStats {
   }
   void from_json(const nlohmann::json& j) {
     steps = j.at("steps");
+    solves = j.value("solves", steps);  // absent in older checkpoints, which had no halves
     iterations_total = j.at("iterations_total");
     iterations_max = j.at("iterations_max");
     backtracks = j.at("backtracks");
@@ -215,6 +218,7 @@ struct IpStats {
                               {"fallbacks", activation_fallbacks}};
     summary["iteration_cap_hits"] = cap_hits;
     summary["halved_steps"] = {{"steps", halved_steps},
+                               {"accepted_solves", solves},
                                {"discarded_iterations", discarded_iterations},
                                {"shortest_dt", std::isfinite(shortest_half) ? nlohmann::json(shortest_half)
                                                                            : nlohmann::json(nullptr)}};
