@@ -112,7 +112,9 @@ StopTest ProjectedNewton::judge(Problem& problem, const Eigen::VectorXd& x,
                                 const Eigen::VectorXd& p) const {
   StopTest test;
   test.step_norm = p.lpNorm<Eigen::Infinity>();
-  test.small = test.step_norm < settings_.step_tolerance;
+  test.decrement = -0.5 * gradient_.dot(p);
+  test.small = test.step_norm < settings_.step_tolerance &&
+               (settings_.decrement_tolerance <= 0 || test.decrement <= settings_.decrement_tolerance);
   test.accepted = test.small && problem.accept_stop(x, p);
   return test;
 }

@@ -34,6 +34,8 @@ struct NewtonIteration {
 
 struct NewtonSettings {
   double step_tolerance = 1e-6;   // on |p|_inf, in the units of x
+  /// The stop also needs the model's decrease -g.p / 2 at or below this (0: not tested).
+  double decrement_tolerance = 0;
   int max_iterations = 100;
   double feasible_fraction = 0.9;  // of the largest feasible step
   int max_backtracks = 60;
@@ -109,6 +111,7 @@ struct NewtonReport {
 /// (one Hessian, one linear solve). It is how a step solved by another minimizer is judged.
 struct StopTest {
   double step_norm = 0;   // |p|_inf
+  double decrement = 0;   // -g.p / 2, the model's decrease along p
   bool small = false;     // |p|_inf < step_tolerance
   bool accepted = false;  // ... and the problem accepted the stop
 };

@@ -221,7 +221,7 @@ class SceneParser {
     const ObjectReader reader(
         value, "solvers.ip", file_,
         {"dt", "hessian", "linear", "compression_only", "active_margin", "model_row_weight", "monotone_row_weight", "velocity_tolerance",
-         "density_tolerance", "max_iterations", "on_max_iterations", "step_cuts", "barrier_distance",
+         "density_tolerance", "max_iterations", "on_max_iterations", "step_cuts", "decrement_tolerance", "barrier_distance",
          "barrier_stiffness", "max_displacement", "numerical_viscosity", "monotone_active_set",
          "neighbor_skin", "search_skin", "pattern_skin", "pattern_margin", "predict_activations", "activation_threshold", "minimizer", "start_point", "boundary_energy", "trace_newton", "curvature_step", "curvature_step_above", "reversal_step", "extrapolation_step", "bulk_model",
          "pcg_tolerance", "reuse_factorization", "reuse_accuracy", "reuse_preconditioner"});
@@ -253,6 +253,7 @@ class SceneParser {
     reader.integer("max_iterations", settings.max_iterations, 1);
     reader.choice("on_max_iterations", settings.on_max_iterations, on_iteration_cap_words);
     reader.integer("step_cuts", settings.step_cuts, 0);
+    reader.number("decrement_tolerance", settings.decrement_tolerance, Bound::non_negative);
     reader.number("barrier_distance", settings.barrier_distance, Bound::non_negative);
     reader.number("barrier_stiffness", settings.barrier_stiffness, Bound::non_negative);
     reader.number("max_displacement", settings.max_displacement, Bound::non_negative);

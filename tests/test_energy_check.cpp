@@ -81,5 +81,38 @@ TEST(EnergyCheck, FailsWhenNewtonIsStoppedEarlyOnPurpose) {
   EXPECT_LT(e["worst_margin_over_tolerance"].get<double>(), -1.0);
 }
 
+/// The dam break of the stability matrix at kappa = 1e12 Pa (500 times water) and h = 10 ms,
+/// 200 particles, the first 0.1 s.
+nlohmann::json run_stiff_dam_break(const std::string& name, const std::vector<std::string>& extra) {
+  RunOptions options;
+  options.scene_path = std::string(IPSPH_SOURCE_DIR) + "/scenes/dam_break_2d.json";
+  options.solver = "ip";
+  options.out_dir = (fs::temp_directory_path() / ("ipsph_test_energy_" + name)).string();
+  options.dt = 0.01;
+  options.end_time = 0.1;
+  options.overrides = {"fluid.bulk_modulus=1e12", "particle_spacing=0.005715"};
+  options.overrides.insert(options.overrides.end(), extra.begin(), extra.end());
+  options.quiet = true;
+  options.write_frames = false;
+  options.threads = 1;
+  const int threads = omp_get_max_threads();
+  const RunOutcome outcome = run_scene(options);
+  omp_set_num_threads(threads);
+  EXPECT_EQ(outcome.exit_code, exit_ok);
+  return outcome.summary;
+}
+
+TEST(EnergyCheck, TheStopsDecrementKeepsTheInequalityWhereTheStepAloneDoesNot) {
+  // At kappa = 1e12 a step below the velocity tolerance can still lower E by far more than the
+  // check's tolerance: with the stop on |p| alone converged steps broke the inequality (11 of
+  // the 0.3 s run's 30, worst margin -2.5e4 J/m, measured).
+  const nlohmann::json plain = run_stiff_dam_break("stiff_plain", {"solvers.ip.decrement_tolerance=0"});
+  EXPECT_GT(plain["energy_check"].value("violations", 0L), 0);
+  const nlohmann::json kept = run_stiff_dam_break("stiff_decrement", {});
+  EXPECT_EQ(kept["ip"]["decrement_tolerance"], 100.0);
+  EXPECT_EQ(kept["energy_check"].value("violations", -1L), 0);
+  EXPECT_EQ(kept["energy_check"].value("unchecked_steps", -1L), 0);
+}
+
 }  // namespace
 }  // namespace ipsph

@@ -439,5 +439,38 @@ TEST(LineSearch, AutoCurvatureStepIsNotCountedForTheLbfgsMinimizer) {
   EXPECT_EQ(summary.at("curvature_step_steps").get<long>(), 0);  // no line search of Newton's
 }
 
+// The stop's decrement (NewtonSettings::decrement_tolerance): on a stiff coordinate a step far
+// below the step tolerance can still carry a large decrease of E, which a stop on |p| alone
+// would leave (as at kappa = 1e12 Pa, docs/solver.md "The stop's decrement").
+TEST(NewtonStop, ADecrementAboveItsToleranceIsNoStop) {
+  // E = 1/2 a (x - 1)^2 per coordinate, a = 1e12 on the first: from 1e-7 off the minimizer the
+  // Newton step is 1e-7 (below the step tolerance 1e-6) and the decrease 1/2 a 1e-14 = 5e-3.
+  const Eigen::Vector2d a(1e12, 1.0), b = a;
+  UnderModelledQuadratic problem(a, b, 1.0);
+  auto newton = [](double decrement_tolerance) {
+    NewtonSettings settings;
+    settings.step_tolerance = 1e-6;
+    settings.decrement_tolerance = decrement_tolerance;
+    return ProjectedNewton(settings, make_newton_step_solver("full", LinearSolveSettings{}));
+  };
+  const Eigen::VectorXd start = Eigen::Vector2d(1.0 + 1e-7, 1.0);
+  NewtonReport work;
+  const StopTest plain = newton(0.0).stop_test(problem, start, work);
+  EXPECT_TRUE(plain.small);
+  EXPECT_NEAR(plain.decrement, 5e-3, 1e-9);
+  const StopTest tested = newton(1e-6).stop_test(problem, start, work);
+  EXPECT_FALSE(tested.small);
+  EXPECT_NEAR(tested.decrement, 5e-3, 1e-9);
+  // Minimizing: the plain stop accepts the first direction; with the decrement the first is a
+  // step, the second (at the minimizer, decrement 0) the stop.
+  Eigen::VectorXd x = start;
+  EXPECT_EQ(newton(0.0).minimize(problem, x).iterations, 1);
+  x = start;
+  const NewtonReport report = newton(1e-6).minimize(problem, x);
+  EXPECT_TRUE(report.converged);
+  EXPECT_EQ(report.iterations, 2);
+  EXPECT_NEAR(x[0], 1.0, 1e-12);
+}
+
 }  // namespace
 }  // namespace ipsph

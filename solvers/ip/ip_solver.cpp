@@ -351,7 +351,7 @@ class IpSolver : public Solver<Dim> {
   NewtonReport hybrid_start(const Points<Dim>& x_old, const Points<Dim>& velocity, double t, double dt,
                             Eigen::VectorXd& x) {
     linearized_->begin_step(x_old, velocity, dt, t + dt);
-    newton_.settings().step_tolerance = velocity_bound(dt) * dt;
+    set_stop_tolerances(dt);
     Eigen::VectorXd y = x;
     const NewtonReport report = newton_.minimize(*linearized_problem_, y);
     stats_.presolve_iterations += report.iterations;
@@ -385,10 +385,19 @@ class IpSolver : public Solver<Dim> {
     return settings_.velocity_tolerance * std::max(dt * world_.gravity.norm(), characteristic_speed_);
   }
 
+  /// Newton's stop for a step of dt: |p|inf below u h (u the velocity bound), and the model's
+  /// decrease -g.p/2 below decrement_tolerance times the energy check's tolerance in E's units,
+  /// the mass norm of a displacement u h per particle (docs/solver.md, "The stop's decrement").
+  void set_stop_tolerances(double dt) {
+    const double displacement = velocity_bound(dt) * dt;
+    newton_.settings().step_tolerance = displacement;
+    newton_.settings().decrement_tolerance = settings_.decrement_tolerance * 0.5 * world_.fluid.mass *
+                                             world_.fluid.size() * displacement * displacement;
+  }
+
   /// Minimizes E from x (overwritten). An L-BFGS failure is recorded in r.
   NewtonReport minimize(Eigen::VectorXd& x, double t, StepResult& r) {
-    const double dt = potential_.dt();
-    newton_.settings().step_tolerance = velocity_bound(dt) * dt;
+    set_stop_tolerances(potential_.dt());
     if (settings_.minimizer != IpMinimizer::lbfgs) return newton_.minimize(problem_, x);
     return minimize_lbfgs_step(x, t, r);
   }
@@ -536,6 +545,7 @@ void IpSolver<Dim>::add_summary(nlohmann::json& summary) const {
                    {"density_tolerance", settings_.density_tolerance},
                    {"max_iterations", settings_.max_iterations},
                    {"step_cuts", settings_.step_cuts},
+                   {"decrement_tolerance", settings_.decrement_tolerance},
                    {"curvature_step", settings_.curvature_step == IpCurvatureStep::automatic
                                           ? nlohmann::json("auto")
                                           : nlohmann::json(settings_.curvature_step == IpCurvatureStep::on)},
