@@ -157,7 +157,7 @@ struct IpSettings {
   OnIterationCap on_max_iterations = OnIterationCap::continue_run;
   // A step whose Newton solve ends at the cap is taken again as two halves, nested up to this
   // many times (0: never; the step then ends at the cap as on_max_iterations says).
-  int step_cuts = 2;
+  int step_cuts = 4;
   // A stop also needs Newton's model decrease -g.p/2 at most this many times the energy
   // check's tolerance 1/2 sum m (u h)^2 (u the stop rule's velocity bound); 0: not tested.
   double decrement_tolerance = 100;
