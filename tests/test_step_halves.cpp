@@ -49,7 +49,9 @@ std::map<std::string, std::vector<double>> read_columns(const std::filesystem::p
 
 /// The real-water dam break at h = 5 ms to 0.03 s (six steps, output every step) with the
 /// Newton cap at `cap`: the first steps converge in 3-4 iterations, the later ones need more.
-RunOutcome capped_dam_break(const std::filesystem::path& out, int cap, int cuts) {
+/// `cuts` < 0 leaves step_cuts at its default.
+RunOutcome capped_dam_break(const std::filesystem::path& out, int cap, int cuts,
+                            const std::vector<std::string>& extra = {}) {
   RunOptions options;
   options.scene_path = "scenes/dam_break_2d.json";
   options.solver = "ip";
@@ -61,7 +63,9 @@ RunOutcome capped_dam_break(const std::filesystem::path& out, int cap, int cuts)
   options.write_frames = false;
   options.overrides = {"fluid.bulk_modulus=2.2e9", "output_interval=0.005",
                        "solvers.ip.max_iterations=" + std::to_string(cap),
-                       "solvers.ip.step_cuts=" + std::to_string(cuts), "solvers.ip.trace_newton=true"};
+                       "solvers.ip.trace_newton=true"};
+  if (cuts >= 0) options.overrides.push_back("solvers.ip.step_cuts=" + std::to_string(cuts));
+  options.overrides.insert(options.overrides.end(), extra.begin(), extra.end());
   return run_scene(options);
 }
 
@@ -156,6 +160,22 @@ TEST(StepHalves, WhenTheDepthIsSpentTheHalfEndsAtTheCap) {
   EXPECT_EQ(run.summary["iteration_cap_hits"].get<int>() + run.summary["halved_steps"]["steps"].get<int>(),
             solves.unaccepted);
   EXPECT_EQ(solves.steps, (std::set<long>{2500, 5000}));
+}
+
+TEST(StepHalves, ByDefaultFourLevelsAndNoneForTheLinearizedModel) {
+  TempFolder out;
+  const RunOutcome nonlinear = capped_dam_break(out.path() / "nonlinear", 4, -1);
+  ASSERT_EQ(nonlinear.exit_code, exit_ok) << nonlinear.summary["message"];
+  EXPECT_EQ(nonlinear.summary["ip"]["step_cuts"], 4);
+  EXPECT_EQ(nonlinear.summary["status"], "ok");
+  EXPECT_GT(nonlinear.summary["halved_steps"]["steps"].get<long>(), 0);
+  // The linearized model's cap hits are its own model error at large steps: not halved.
+  const RunOutcome linearized =
+      capped_dam_break(out.path() / "linearized", 1, -1, {"solvers.ip.bulk_model=linearized"});
+  ASSERT_EQ(linearized.exit_code, exit_ok) << linearized.summary["message"];
+  EXPECT_EQ(linearized.summary["ip"]["step_cuts"], 0);
+  EXPECT_EQ(linearized.summary["status"], "degraded");
+  EXPECT_EQ(linearized.summary["halved_steps"]["steps"], 0);
 }
 
 }  // namespace

@@ -136,6 +136,10 @@ class IpSolver : public Solver<Dim> {
         problem_(potential_, scene.ip.density_tolerance) {
     newton_.settings().max_iterations = settings_.max_iterations;
     newton_.settings().reversal_step = settings_.reversal_step;
+    // Halving by default, but not the linearized model's steps: its cap hits come from the
+    // model's own error at large steps, which halves do not remove (the real-water dam break at
+    // 5 ms, lumped: 16 steps still at the cap at h/16, 131 its/step against 27; docs/solver.md).
+    if (settings_.step_cuts < 0) settings_.step_cuts = settings_.bulk_model == IpBulkModel::linearized ? 0 : 4;
     // Only on the Gauss-Newton model: with the lumped one's pair blocks the directions do not
     // repeat at a steady ratio, and on the still tank (scenes/hydrostatic_2d.json) the rule
     // took 6.72 Newton iterations per step against 4.52 (docs/solver.md, "The extrapolation step").
