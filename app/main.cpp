@@ -71,11 +71,11 @@ int choose_threads(int requested, const ipsph::SizeEstimate* size = nullptr) {
 /// The IP solver's steps taken again as halves after their Newton solve hit the cap
 /// (solvers.ip.step_cuts), said on the terminal as in summary.json.
 void print_halved_steps(const nlohmann::json& s) {
-  if (!s.contains("halved_steps") || s["halved_steps"].value("steps", 0L) == 0) return;
+  if (!s.contains("halved_steps") || s["halved_steps"].value("discarded_solves", 0L) == 0) return;
   const nlohmann::json& h = s["halved_steps"];
   std::printf("note: %ld Newton solves hit the iteration cap and were taken again as two halves "
               "(%ld iterations discarded, shortest step %g s)\n",
-              h.value("steps", 0L), h.value("discarded_iterations", 0L), h.value("shortest_dt", 0.0));
+              h.value("discarded_solves", 0L), h.value("discarded_iterations", 0L), h.value("shortest_dt", 0.0));
 }
 
 int run_command(ipsph::RunOptions options, const ipsph::SizeLimits& limits) {

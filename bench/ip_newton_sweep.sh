@@ -16,7 +16,7 @@ mkdir -p "$out"
 [ -x build/ipsph ] || { cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null && cmake --build build -j2 --target ipsph >/dev/null; }
 table="$out/newton_sweep.md"
 {
-  echo "| bulk model | Hessian model | line search | h (ms) | status | CFL v_max h / r_s (max) | Newton its/step mean | max | cap hits | backtracks | max compression | front RMS (a) | wall (s) | s per iteration (ms) | halved steps (discarded its) |"
+  echo "| bulk model | Hessian model | line search | h (ms) | status | CFL v_max h / r_s (max) | Newton its/step mean | max | cap hits | backtracks | max compression | front RMS (a) | wall (s) | s per iteration (ms) | discarded solves (their its) |"
   echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 } > "$table"
 for bulk in ${IPSPH_SWEEP_BULK:-nonlinear linearized hybrid}; do
@@ -49,7 +49,7 @@ halved = s.get("halved_steps", {})
 print(f"| {bulk} | {model} | {search} | {dt*1e3:g} | {s.get('status')} | {cfl:.2f} | {s.get('newton_iterations_mean', 0):.2f} | {s.get('newton_iterations_max', 0)} | "
       f"{s.get('iteration_cap_hits', 0)} | {s.get('line_search_backtracks', 0)} | {s.get('max_density_error', 0):.1e} | "
       f"{front if front is None else round(front, 3)} | {s['wall_time_s']:.1f} | {per:.2f} | "
-      f"{halved.get('steps', 0)} ({halved.get('discarded_iterations', 0)}) |")
+      f"{halved.get('discarded_solves', 0)} ({halved.get('discarded_iterations', 0)}) |")
 PY
   done
  done

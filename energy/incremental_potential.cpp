@@ -72,6 +72,12 @@ void IncrementalPotential<Dim>::begin_step(const Points<Dim>& position, const Po
 }
 
 template <int Dim>
+void IncrementalPotential<Dim>::rewind_to(double time) {
+  if (world_.has_moving_colliders()) state_.valid = probe_.valid = false;
+  state_.time = probe_.time = time;
+}
+
+template <int Dim>
 const ParticleState<Dim>& IncrementalPotential<Dim>::state_at(const Points<Dim>& x) {
   auto at = [&](const ParticleState<Dim>& s) {
     return s.valid && s.position.cols() == x.cols() && s.position == x;

@@ -45,6 +45,10 @@ class IncrementalPotential {
   void begin_step(const Points<Dim>& position, const Points<Dim>& velocity, double dt,
                   double time_next);
 
+  /// Back to the colliders at `time` (a step's start), for a step taken again from there:
+  /// the states built at the discarded step's t^{n+1} no longer hold where colliders move.
+  void rewind_to(double time);
+
   /// x^n + h v^n + h^2 g: where the particles go without internal forces.
   const Points<Dim>& prediction() const { return prediction_; }
   double dt() const { return dt_; }

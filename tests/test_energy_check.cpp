@@ -53,7 +53,9 @@ TEST(EnergyCheck, HoldsAtEveryStepOfTheInviscidSloshingTank) {
   const nlohmann::json s = run_sloshing("default", {});
   ASSERT_EQ(s.value("status", ""), "ok");
   const nlohmann::json& e = s["energy_check"];
-  EXPECT_EQ(e.value("checked_steps", -1L), s.value("steps", 0L));
+  // One check per accepted Newton solve: a step taken as halves is checked per half.
+  EXPECT_EQ(e.value("checked_steps", -1L), s["halved_steps"].value("accepted_solves", 0L));
+  EXPECT_GE(e.value("checked_steps", -1L), s.value("steps", 0L));
   EXPECT_EQ(e.value("unchecked_steps", -1L), 0);
   EXPECT_EQ(e.value("violations", -1L), 0);
   ASSERT_TRUE(e["worst_margin_over_tolerance"].is_number());
@@ -71,7 +73,8 @@ TEST(EnergyCheck, FailsWhenNewtonIsStoppedEarlyOnPurpose) {
   // tolerances, measured). Without switching rows on along the step as well: with it, the one
   // iteration lands on the compressed set of the step's end and every step passes (+0.16).
   // And without taking a capped step again as halves (solvers.ip.step_cuts): one iteration on
-  // quarter steps passes the inequality in every step (worst margin +0.09 tolerances, measured).
+  // quarter steps passed the inequality in every step (worst margin +0.09 tolerances, measured
+  // at two levels of halving; the default is four).
   const nlohmann::json s =
       run_sloshing("one_iteration", {"solvers.ip.max_iterations=1", "solvers.ip.curvature_step=false",
                                      "solvers.ip.predict_activations=false", "solvers.ip.step_cuts=0"});
@@ -105,7 +108,8 @@ nlohmann::json run_stiff_dam_break(const std::string& name, const std::vector<st
 TEST(EnergyCheck, TheStopsDecrementKeepsTheInequalityWhereTheStepAloneDoesNot) {
   // At kappa = 1e12 a step below the velocity tolerance can still lower E by far more than the
   // check's tolerance: with the stop on |p| alone converged steps broke the inequality (11 of
-  // the 0.3 s run's 30, worst margin -2.5e4 J/m, measured).
+  // the 0.3 s run's 30, worst margin -2.5e4 J/m, measured before steps were halved; 14 with
+  // two levels of halving).
   const nlohmann::json plain = run_stiff_dam_break("stiff_plain", {"solvers.ip.decrement_tolerance=0"});
   EXPECT_GT(plain["energy_check"].value("violations", 0L), 0);
   const nlohmann::json kept = run_stiff_dam_break("stiff_decrement", {});

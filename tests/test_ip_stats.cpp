@@ -22,6 +22,12 @@ IpStats busy_stats() {
   b.iterations = 3, b.reversal_steps = 5, b.extrapolation_steps = 7, b.hit_cap = false;
   stats.add(a);
   stats.add(b);
+  // A third solve discarded at the cap and taken again as halves of 0.25 ms; three steps asked.
+  NewtonReport c = a;
+  c.iterations = 11;
+  stats.discard(c, 0.00025);
+  stats.steps = 3;
+  stats.iterations_max = 11;
   return stats;
 }
 
@@ -30,20 +36,40 @@ TEST(IpStats, ACheckpointRestoresEveryCounter) {
   IpStats after;
   after.from_json(before.to_json());
   EXPECT_EQ(after.to_json(), before.to_json());
-  EXPECT_EQ(after.reversal_steps, 7);
-  EXPECT_EQ(after.extrapolation_steps, 11);
-  EXPECT_EQ(after.curvature_jumps, 6);
-  EXPECT_EQ(after.backtracks, 10);
+  EXPECT_EQ(after.reversal_steps, 9);
+  EXPECT_EQ(after.extrapolation_steps, 15);
+  EXPECT_EQ(after.curvature_jumps, 9);
+  EXPECT_EQ(after.backtracks, 15);
+  EXPECT_EQ(after.steps, 3);
+  EXPECT_EQ(after.solves, 2);
+  EXPECT_EQ(after.halved_steps, 1);
+  EXPECT_EQ(after.discarded_iterations, 11);
+  EXPECT_EQ(after.shortest_half, 0.00025);
+  EXPECT_EQ(after.cap_hits, 1);  // the discarded solve's cap is not counted
+}
+
+TEST(IpStats, TheSummaryCountsHalvesApartFromSteps) {
+  nlohmann::json summary;
+  busy_stats().write(summary);
+  const nlohmann::json& h = summary.at("halved_steps");
+  EXPECT_EQ(h.at("discarded_solves"), 1);
+  EXPECT_EQ(h.at("discarded_iterations"), 11);
+  EXPECT_EQ(h.at("accepted_solves"), 2);
+  EXPECT_EQ(h.at("capped_solves"), 1);
+  EXPECT_DOUBLE_EQ(h.at("shortest_dt").get<double>(), 0.00025);
+  // Per step asked for: 21 iterations over 3 steps, the discarded solve's included.
+  EXPECT_DOUBLE_EQ(summary.at("newton_iterations_mean").get<double>(), 7.0);
+  EXPECT_EQ(summary.at("newton_iterations_max"), 11);
 }
 
 TEST(IpStats, TheSummaryCountsTheLineSearchsStarts) {
   nlohmann::json summary;
   busy_stats().write(summary);
-  EXPECT_EQ(summary.at("line_search_reversal_steps").get<long>(), 7);
-  EXPECT_EQ(summary.at("line_search_extrapolation_steps").get<long>(), 11);
-  EXPECT_EQ(summary.at("line_search_curvature_jumps").get<long>(), 6);
-  EXPECT_EQ(summary.at("line_search_backtracks").get<long>(), 10);
-  EXPECT_EQ(summary.at("newton_iterations_total").get<long>(), 10);
+  EXPECT_EQ(summary.at("line_search_reversal_steps").get<long>(), 9);
+  EXPECT_EQ(summary.at("line_search_extrapolation_steps").get<long>(), 15);
+  EXPECT_EQ(summary.at("line_search_curvature_jumps").get<long>(), 9);
+  EXPECT_EQ(summary.at("line_search_backtracks").get<long>(), 15);
+  EXPECT_EQ(summary.at("newton_iterations_total").get<long>(), 21);
 }
 
 }  // namespace

@@ -14,7 +14,9 @@
 #include <utility>
 #include <vector>
 
+#include "app/compare.hpp"
 #include "app/run.hpp"
+#include "app/vtu.hpp"
 #include "tests/test_support.hpp"
 
 namespace ipsph {
@@ -104,7 +106,8 @@ TEST(StepHalves, AStepThatHitsTheCapIsTakenAgainAsTwoHalves) {
   EXPECT_EQ(s["energy_check"]["violations"], 0);
 
   const TracedSolves solves = traced_solves(out.path());
-  const long halved = s["halved_steps"]["steps"].get<long>();
+  const long halved = s["halved_steps"]["discarded_solves"].get<long>();
+  ASSERT_EQ(s["line_search_failures"], 0);  // else a solve could end unaccepted below the cap
   EXPECT_GE(solves.unaccepted, 2);  // the condition is met in this run
   EXPECT_EQ(halved, solves.unaccepted);
   EXPECT_EQ(s["halved_steps"]["discarded_iterations"].get<long>(), 4 * solves.unaccepted);
@@ -132,7 +135,7 @@ TEST(StepHalves, AHalfThatHitsTheCapIsHalvedAgain) {
   EXPECT_EQ(run.summary["status"], "ok");
   const TracedSolves solves = traced_solves(out.path());
   EXPECT_TRUE(solves.steps.count(1250));  // a quarter step
-  EXPECT_EQ(run.summary["halved_steps"]["steps"].get<long>(), solves.unaccepted);
+  EXPECT_EQ(run.summary["halved_steps"]["discarded_solves"].get<long>(), solves.unaccepted);
   EXPECT_NEAR(run.summary["halved_steps"]["shortest_dt"].get<double>(), 0.00125, 1e-12);
 }
 
@@ -142,7 +145,7 @@ TEST(StepHalves, WithoutCutsTheSameRunIsDegraded) {
   ASSERT_EQ(run.exit_code, exit_ok) << run.summary["message"];
   EXPECT_EQ(run.summary["status"], "degraded");
   EXPECT_GT(run.summary["iteration_cap_hits"].get<int>(), 0);
-  EXPECT_EQ(run.summary["halved_steps"]["steps"], 0);
+  EXPECT_EQ(run.summary["halved_steps"]["discarded_solves"], 0);
   EXPECT_GT(run.summary["max_density_error"].get<double>(), 1e-3);  // measured 3.8e-3
   const TracedSolves solves = traced_solves(out.path());
   EXPECT_EQ(solves.unaccepted, run.summary["iteration_cap_hits"].get<int>());
@@ -157,8 +160,11 @@ TEST(StepHalves, WhenTheDepthIsSpentTheHalfEndsAtTheCap) {
   ASSERT_EQ(run.exit_code, exit_ok) << run.summary["message"];
   EXPECT_EQ(run.summary["status"], "degraded");
   const TracedSolves solves = traced_solves(out.path());
-  EXPECT_EQ(run.summary["iteration_cap_hits"].get<int>() + run.summary["halved_steps"]["steps"].get<int>(),
-            solves.unaccepted);
+  const nlohmann::json& h = run.summary["halved_steps"];
+  EXPECT_EQ(h["capped_solves"].get<int>() + h["discarded_solves"].get<int>(), solves.unaccepted);
+  // Both halves of every step end at the cap: the run counts steps, the solver solves.
+  EXPECT_EQ(run.summary["iteration_cap_hits"], 6);
+  EXPECT_EQ(h["capped_solves"], 12);
   EXPECT_EQ(solves.steps, (std::set<long>{2500, 5000}));
 }
 
@@ -168,14 +174,47 @@ TEST(StepHalves, ByDefaultFourLevelsAndNoneForTheLinearizedModel) {
   ASSERT_EQ(nonlinear.exit_code, exit_ok) << nonlinear.summary["message"];
   EXPECT_EQ(nonlinear.summary["ip"]["step_cuts"], 4);
   EXPECT_EQ(nonlinear.summary["status"], "ok");
-  EXPECT_GT(nonlinear.summary["halved_steps"]["steps"].get<long>(), 0);
+  EXPECT_GT(nonlinear.summary["halved_steps"]["discarded_solves"].get<long>(), 0);
   // The linearized model's cap hits are its own model error at large steps: not halved.
   const RunOutcome linearized =
       capped_dam_break(out.path() / "linearized", 1, -1, {"solvers.ip.bulk_model=linearized"});
   ASSERT_EQ(linearized.exit_code, exit_ok) << linearized.summary["message"];
   EXPECT_EQ(linearized.summary["ip"]["step_cuts"], 0);
   EXPECT_EQ(linearized.summary["status"], "degraded");
-  EXPECT_EQ(linearized.summary["halved_steps"]["steps"], 0);
+  EXPECT_EQ(linearized.summary["halved_steps"]["discarded_solves"], 0);
+}
+
+// A halved step starts again from the step's start, colliders included: on the piston (a wall
+// moving at 0.25 m/s, with the split viscosity solve) a 2 ms step halved into 1 ms halves is
+// the 1 ms run to round-off. When the halves' viscosity solve saw the piston where the
+// discarded solve had left it (at t + h), the positions differed by 3.3e-5 m after 10 ms.
+TEST(StepHalves, HalvesStartAtTheStepsStartWithMovingColliders) {
+  TempFolder out;
+  auto run = [&](const std::string& name, double dt) {
+    RunOptions options;
+    options.scene_path = "scenes/extreme/piston_half_volume.json";
+    options.solver = "ip";
+    options.out_dir = (out.path() / name).string();
+    options.dt = dt;
+    options.end_time = 0.01;
+    options.threads = 1;
+    options.quiet = true;
+    // Five iterations: every 2 ms step reaches the cap, every 1 ms step converges within it.
+    options.overrides = {"output_interval=0.002", "solvers.ip.max_iterations=5"};
+    return run_scene(options);
+  };
+  const RunOutcome halved = run("halved", 0.002);
+  const RunOutcome direct = run("direct", 0.001);
+  ASSERT_EQ(halved.exit_code, exit_ok) << halved.summary["message"];
+  ASSERT_EQ(direct.exit_code, exit_ok) << direct.summary["message"];
+  EXPECT_EQ(halved.summary["halved_steps"]["discarded_solves"], 5);  // the condition is met
+  EXPECT_NEAR(halved.summary["halved_steps"]["shortest_dt"].get<double>(), 0.001, 1e-12);
+  EXPECT_EQ(direct.summary["iteration_cap_hits"], 0);
+  const auto a = read_frame_series(out.path() / "halved");
+  const auto b = read_frame_series(out.path() / "direct");
+  ASSERT_EQ(a.size(), 6u);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_LT(position_rms(a.back(), b.back()), 1e-12);
 }
 
 }  // namespace

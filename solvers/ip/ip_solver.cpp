@@ -177,7 +177,10 @@ class IpSolver : public Solver<Dim> {
 
   StepResult step(double t, double dt) override {
     ++stats_.steps;
-    return step_or_halves(t, dt, 0);
+    StepResult r = step_or_halves(t, dt, 0);
+    if (r.extra.size() == ip_column_count && std::isfinite(r.extra[ip_newton_iterations]))
+      stats_.iterations_max = std::max(stats_.iterations_max, static_cast<int>(r.extra[ip_newton_iterations]));
+    return r;
   }
 
   void fields(std::vector<double>& density, std::vector<double>& pressure) override {
@@ -257,6 +260,7 @@ class IpSolver : public Solver<Dim> {
     if (a.threw || a.r.failed || !a.report.hit_cap || depth >= settings_.step_cuts) return accept(a, t, dt);
     fluid.position = x_old;
     fluid.velocity = v_old;
+    potential_.rewind_to(t);
     stats_.discard(a.report, 0.5 * dt);
     const double its = a.report.iterations, backtracks = static_cast<double>(a.report.backtracks);
     const StepResult first = step_or_halves(t, 0.5 * dt, depth + 1);

@@ -19,7 +19,7 @@ struct IpStats {
   long steps = 0;   // steps asked for (IpSolver::step)
   long solves = 0;  // accepted Newton solves: one per step, more where steps were halved
   long iterations_total = 0;
-  int iterations_max = 0;
+  int iterations_max = 0;  // of a step asked for, its halves' and discarded solves' included
   long backtracks = 0;
   long curvature_jumps = 0;  // line searches started at the probed parabola's minimizer
   long reversal_steps = 0;   // line searches started at a reversal's secant step
@@ -71,7 +71,6 @@ struct IpStats {
   void add(const NewtonReport& report) {
     ++solves;
     iterations_total += report.iterations;
-    iterations_max = std::max(iterations_max, report.iterations);
     backtracks += report.backtracks;
     curvature_jumps += report.curvature_jumps;
     reversal_steps += report.reversal_steps;
@@ -216,9 +215,9 @@ struct IpStats {
     summary["activations"] = {{"directions", activated_directions},
                               {"rows", activated_rows},
                               {"fallbacks", activation_fallbacks}};
-    summary["iteration_cap_hits"] = cap_hits;
-    summary["halved_steps"] = {{"steps", halved_steps},
+    summary["halved_steps"] = {{"discarded_solves", halved_steps},
                                {"accepted_solves", solves},
+                               {"capped_solves", cap_hits},
                                {"discarded_iterations", discarded_iterations},
                                {"shortest_dt", std::isfinite(shortest_half) ? nlohmann::json(shortest_half)
                                                                            : nlohmann::json(nullptr)}};
