@@ -2,8 +2,9 @@
 // Projected Newton with a feasibility-filtered backtracking line search (docs/design.md §2):
 //   1. H = the problem's PSD Hessian, g = grad E;  2. solve H p = -g;
 //   3. alpha = min(1, fraction * largest feasible step); halve alpha until E(x + alpha p) < E(x);
-//   4. stop when |p|_inf < step_tolerance and the problem accepts the stop; an iteration cap
-//      that is reported, never silent.
+//   4. stop when |p|_inf < step_tolerance, the model decrease -g.p/2 is at most
+//      decrement_tolerance (when set) and the problem accepts the stop; an iteration cap that
+//      is reported, never silent.
 // Invariants (tested): E decreases at every accepted iteration; no iterate is infeasible.
 
 #include <functional>
@@ -28,7 +29,7 @@ struct NewtonIteration {
   bool curvature_jump = false;    // the line search jumped to the probed parabola's minimizer
   bool reversal_step = false;     // ... started at the secant step of a reversal (reversal_step)
   bool extrapolation_step = false;  // ... started beyond it, at the secant step of a repeat
-  bool small = false;             // |p|_inf < step_tolerance
+  bool small = false;             // |p|_inf < step_tolerance, the decrement within its own
   bool stop_accepted = false;     // ... and the problem accepted the stop
 };
 
@@ -112,7 +113,7 @@ struct NewtonReport {
 struct StopTest {
   double step_norm = 0;   // |p|_inf
   double decrement = 0;   // -g.p / 2, the model's decrease along p
-  bool small = false;     // |p|_inf < step_tolerance
+  bool small = false;     // |p|_inf < step_tolerance, the decrement within its own
   bool accepted = false;  // ... and the problem accepted the stop
 };
 

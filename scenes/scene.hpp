@@ -156,11 +156,12 @@ struct IpSettings {
   int max_iterations = 100;
   OnIterationCap on_max_iterations = OnIterationCap::continue_run;
   // A step whose Newton solve ends at the cap is taken again as two halves, nested up to this
-  // many times (0: never; the step then ends at the cap as on_max_iterations says). Unset
-  // (-1): 4, and 0 with the linearized bulk model.
+  // many times, at most 8 (0: never; the step then ends at the cap as on_max_iterations
+  // says). Unset (-1): 4, and 0 with the linearized bulk model.
   int step_cuts = -1;
   // A stop also needs Newton's model decrease -g.p/2 at most this many times the energy
-  // check's tolerance 1/2 sum m (u h)^2 (u the stop rule's velocity bound); 0: not tested.
+  // check's tolerance 1/2 sum m u^2 in E's units, 1/2 sum m (u h)^2 (u the stop rule's velocity
+  // bound); 0: not tested.
   double decrement_tolerance = 100;
   double barrier_distance = 0;   // d_hat, m (0: spacing / 2)
   double barrier_stiffness = 0;  // kappa_b (0: mass / h^2)

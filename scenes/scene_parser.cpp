@@ -253,6 +253,9 @@ class SceneParser {
     reader.integer("max_iterations", settings.max_iterations, 1);
     reader.choice("on_max_iterations", settings.on_max_iterations, on_iteration_cap_words);
     reader.integer("step_cuts", settings.step_cuts, 0);
+    // 2^(k+1) - 1 capped solves may go into one step: beyond 8 levels (h/256) that bound is a hang.
+    if (settings.step_cuts > 8)
+      reader.fail("step_cuts", "an integer from 0 to 8", std::to_string(settings.step_cuts));
     reader.number("decrement_tolerance", settings.decrement_tolerance, Bound::non_negative);
     reader.number("barrier_distance", settings.barrier_distance, Bound::non_negative);
     reader.number("barrier_stiffness", settings.barrier_stiffness, Bound::non_negative);

@@ -171,6 +171,9 @@ TEST(SceneParser, WrongType) {
       "negative_step_cuts", [](json& d) { d["solvers"]["ip"]["step_cuts"] = -1; }, "solvers.ip.step_cuts",
       "a non-negative integer");
   expect_field_error(
+      "deep_step_cuts", [](json& d) { d["solvers"]["ip"]["step_cuts"] = 9; }, "solvers.ip.step_cuts",
+      "an integer from 0 to 8");
+  expect_field_error(
       "wrong_type_reversal", [](json& d) { d["solvers"]["ip"]["reversal_step"] = "yes"; },
       "solvers.ip.reversal_step", "true or false");
   expect_field_error(
