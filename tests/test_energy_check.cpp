@@ -19,12 +19,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
-nlohmann::json run_sloshing(const std::string& name, const std::vector<std::string>& overrides) {
+/// One IP run of a shipped scene on one thread, without frames; its summary.
+nlohmann::json run_ip(const std::string& name, const std::string& scene, double dt, double end_time,
+                      const std::vector<std::string>& overrides) {
   RunOptions options;
-  options.scene_path = std::string(IPSPH_SOURCE_DIR) + "/scenes/sloshing_2d.json";
+  options.scene_path = std::string(IPSPH_SOURCE_DIR) + "/scenes/" + scene;
   options.solver = "ip";
   options.out_dir = (fs::temp_directory_path() / ("ipsph_test_energy_" + name)).string();
-  options.end_time = 0.1;  // 50 steps of 2 ms: the block spreads over the floor
+  options.dt = dt;  // 0: the scene's
+  options.end_time = end_time;
   options.overrides = overrides;
   options.quiet = true;
   options.write_frames = false;
@@ -34,6 +37,11 @@ nlohmann::json run_sloshing(const std::string& name, const std::vector<std::stri
   omp_set_num_threads(threads);
   EXPECT_EQ(outcome.exit_code, exit_ok);
   return outcome.summary;
+}
+
+/// 50 steps of 2 ms: the block spreads over the floor.
+nlohmann::json run_sloshing(const std::string& name, const std::vector<std::string>& overrides) {
+  return run_ip(name, "sloshing_2d.json", 0.0, 0.1, overrides);
 }
 
 TEST(EnergyCheck, MarginIsZeroWhenTheStepStaysAtItsStart) {
@@ -87,22 +95,9 @@ TEST(EnergyCheck, FailsWhenNewtonIsStoppedEarlyOnPurpose) {
 /// The dam break of the stability matrix at kappa = 1e12 Pa (500 times water) and h = 10 ms,
 /// 200 particles, the first 0.1 s.
 nlohmann::json run_stiff_dam_break(const std::string& name, const std::vector<std::string>& extra) {
-  RunOptions options;
-  options.scene_path = std::string(IPSPH_SOURCE_DIR) + "/scenes/dam_break_2d.json";
-  options.solver = "ip";
-  options.out_dir = (fs::temp_directory_path() / ("ipsph_test_energy_" + name)).string();
-  options.dt = 0.01;
-  options.end_time = 0.1;
-  options.overrides = {"fluid.bulk_modulus=1e12", "particle_spacing=0.005715"};
-  options.overrides.insert(options.overrides.end(), extra.begin(), extra.end());
-  options.quiet = true;
-  options.write_frames = false;
-  options.threads = 1;
-  const int threads = omp_get_max_threads();
-  const RunOutcome outcome = run_scene(options);
-  omp_set_num_threads(threads);
-  EXPECT_EQ(outcome.exit_code, exit_ok);
-  return outcome.summary;
+  std::vector<std::string> overrides = {"fluid.bulk_modulus=1e12", "particle_spacing=0.005715"};
+  overrides.insert(overrides.end(), extra.begin(), extra.end());
+  return run_ip(name, "dam_break_2d.json", 0.01, 0.1, overrides);
 }
 
 TEST(EnergyCheck, TheStopsDecrementKeepsTheInequalityWhereTheStepAloneDoesNot) {
