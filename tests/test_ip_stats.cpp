@@ -42,7 +42,7 @@ TEST(IpStats, ACheckpointRestoresEveryCounter) {
   EXPECT_EQ(after.backtracks, 15);
   EXPECT_EQ(after.steps, 3);
   EXPECT_EQ(after.solves, 2);
-  EXPECT_EQ(after.halved_steps, 1);
+  EXPECT_EQ(after.discarded_solves, 1);
   EXPECT_EQ(after.discarded_iterations, 11);
   EXPECT_EQ(after.shortest_half, 0.00025);
   EXPECT_EQ(after.cap_hits, 1);  // the discarded solve's cap is not counted

@@ -256,7 +256,7 @@ class IpSolver : public Solver<Dim> {
   StepResult step_or_halves(double t, double dt, int depth) {
     FluidParticles<Dim>& fluid = world_.fluid;
     const Points<Dim> x_old = fluid.position, v_old = fluid.velocity;
-    Attempt a = attempt(t, dt);
+    Attempt a = attempt(t, dt, x_old, v_old);
     if (a.threw || a.r.failed || !a.report.hit_cap || depth >= settings_.step_cuts) return accept(a, t, dt);
     fluid.position = x_old;
     fluid.velocity = v_old;
@@ -269,11 +269,10 @@ class IpSolver : public Solver<Dim> {
                                backtracks);
   }
 
-  /// The viscosity solve and the Newton solve of one step from the world's state; the world
-  /// holds the solve's result afterwards.
-  Attempt attempt(double t, double dt) {
+  /// The viscosity solve and the Newton solve of one step from (x_old, v_old), the world's
+  /// state; the world holds the solve's result afterwards.
+  Attempt attempt(double t, double dt, const Points<Dim>& x_old, const Points<Dim>& v_old) {
     FluidParticles<Dim>& fluid = world_.fluid;
-    const Points<Dim> x_old = fluid.position, v_old = fluid.velocity;
     Attempt a;
     try {
       if (fluid.id != ordered_ids_) {

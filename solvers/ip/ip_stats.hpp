@@ -32,7 +32,7 @@ struct IpStats {
   int cap_hits = 0;  // accepted solves that ended at the cap
   // Solves discarded at the cap and taken again as two halves (solvers.ip.step_cuts), their
   // iterations (also in iterations_total: they were spent) and the shortest half taken.
-  long halved_steps = 0, discarded_iterations = 0;
+  long discarded_solves = 0, discarded_iterations = 0;
   double shortest_half = std::numeric_limits<double>::infinity();
   int analyses = 0, orderings = 0, carried_orderings = 0, nested_dissection_orderings = 0;
   long presolve_iterations = 0;  // hybrid bulk model: Newton iterations on the linearized model
@@ -70,6 +70,21 @@ struct IpStats {
   /// Adds an accepted Newton solve's report (a step's, or a half's).
   void add(const NewtonReport& report) {
     ++solves;
+    if (report.hit_cap) ++cap_hits;
+    add_work(report);
+  }
+
+  /// A solve that ended at the cap and is taken again as two halves of length `half`: its work
+  /// counts, the solve itself does not (neither as a solve nor as a cap hit).
+  void discard(const NewtonReport& report, double half) {
+    add_work(report);
+    ++discarded_solves;
+    discarded_iterations += report.iterations;
+    shortest_half = std::min(shortest_half, half);
+  }
+
+  /// A solve's work: its iterations, line searches, linear solves and times.
+  void add_work(const NewtonReport& report) {
     iterations_total += report.iterations;
     backtracks += report.backtracks;
     curvature_jumps += report.curvature_jumps;
@@ -79,7 +94,6 @@ struct IpStats {
     activated_directions += report.activated_directions;
     activated_rows += report.activated_rows;
     activation_fallbacks += report.activation_fallbacks;
-    if (report.hit_cap) ++cap_hits;
     hessian_s += report.hessian_s;
     line_search_s += report.line_search_s;
     factorization_s += report.linear.factorization_s;
@@ -99,17 +113,6 @@ struct IpStats {
     amg_reused_solves += report.linear.amg_reused_solves;
     switched_solves += report.linear.switched_solves;
     switched_cg_iterations += report.linear.switched_cg_iterations;
-  }
-
-  /// A solve that ended at the cap and is taken again as two halves of length `half`: its work
-  /// counts, the solve itself does not (neither as a step nor as a cap hit).
-  void discard(const NewtonReport& report, double half) {
-    add(report);
-    --solves;
-    if (report.hit_cap) --cap_hits;
-    ++halved_steps;
-    discarded_iterations += report.iterations;
-    shortest_half = std::min(shortest_half, half);
   }
 
   /// A double as text that std::stod reads back exactly, infinities included.
@@ -134,7 +137,7 @@ struct IpStats {
         {"line_search_failures", line_search_failures},
         {"activations", {activated_directions, activated_rows, activation_fallbacks}},
         {"cap_hits", cap_hits},
-        {"halved", {halved_steps, discarded_iterations}},
+        {"halved", {discarded_solves, discarded_iterations}},
         {"shortest_half", exact_text(shortest_half)},
         {"analyses", analyses},
         {"orderings", {orderings, carried_orderings, nested_dissection_orderings}},
@@ -169,7 +172,7 @@ struct IpStats {
     activated_directions = a.at(0), activated_rows = a.at(1), activation_fallbacks = a.at(2);
     cap_hits = j.at("cap_hits");
     const std::vector<long> halved = j.value("halved", std::vector<long>{0, 0});  // absent in older checkpoints
-    halved_steps = halved.at(0), discarded_iterations = halved.at(1);
+    discarded_solves = halved.at(0), discarded_iterations = halved.at(1);
     shortest_half = std::stod(j.value("shortest_half", std::string("inf")));
     analyses = j.at("analyses");
     // Absent in older checkpoints, and without its third count before METIS orderings.
@@ -215,7 +218,7 @@ struct IpStats {
     summary["activations"] = {{"directions", activated_directions},
                               {"rows", activated_rows},
                               {"fallbacks", activation_fallbacks}};
-    summary["halved_steps"] = {{"discarded_solves", halved_steps},
+    summary["halved_steps"] = {{"discarded_solves", discarded_solves},
                                {"accepted_solves", solves},
                                {"capped_solves", cap_hits},
                                {"discarded_iterations", discarded_iterations},
